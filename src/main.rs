@@ -1,0 +1,5 @@
+//! The `demdeck` command line.
+
+fn main() {
+    println!("demdeck");
+}

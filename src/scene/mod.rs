@@ -1,0 +1,259 @@
+//! The validated simulation graph: everything a run needs, typed, in SI units, with names
+//! resolved to ids. Built from a deck by `scene::build`; immutable afterwards.
+
+pub mod build;
+pub mod contact;
+pub mod plan;
+pub mod registry;
+
+use crate::deck::source::Span;
+use crate::math::{Real, Vec3};
+use indexmap::IndexMap;
+
+pub use contact::{ContactTable, PairLaw, PairParams};
+
+/// Index into [`Scene::materials`].
+pub type MaterialId = u16;
+/// Index into [`Scene::templates`].
+pub type TemplateId = u16;
+
+/// Axis-aligned box.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Aabb {
+    pub lo: Vec3,
+    pub hi: Vec3,
+}
+
+/// Bulk material properties.
+#[derive(Clone, Debug)]
+pub struct Material {
+    pub name: String,
+    /// kg/m3
+    pub density: Real,
+    /// Young's modulus, Pa
+    pub youngs: Real,
+    /// Poisson's ratio
+    pub poisson: Real,
+    pub span: Span,
+}
+
+impl Material {
+    /// Shear modulus G = E / (2 + 2 nu).
+    pub fn shear_modulus(&self) -> Real {
+        self.youngs / (2.0 + 2.0 * self.poisson)
+    }
+}
+
+/// A particle template (spheres for now; clumps come later).
+#[derive(Clone, Debug)]
+pub struct Template {
+    pub name: String,
+    pub radius: Real,
+    pub material: MaterialId,
+    /// kg, from the material density
+    pub mass: Real,
+    /// moment of inertia of the solid sphere, 2/5 m r^2
+    pub inertia: Real,
+    pub span: Span,
+}
+
+/// Which side of a cylinder wall the particles are on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Side {
+    Inside,
+    Outside,
+}
+
+/// Wall geometry.
+#[derive(Clone, Debug)]
+pub enum WallShape {
+    /// Infinite plane through `point`; particles live on the side `normal` points to.
+    Plane { point: Vec3, normal: Vec3 },
+    /// Finite cylinder (no caps) along coordinate `axis` (0 = x, 1 = y, 2 = z), centre of
+    /// its cross-section at `center` (the axis coordinate of `center` is ignored), extent
+    /// `lo..hi` along the axis.
+    Cylinder {
+        axis: usize,
+        center: Vec3,
+        radius: Real,
+        lo: Real,
+        hi: Real,
+        side: Side,
+    },
+    /// Closed box; particles inside.
+    Box(Aabb),
+}
+
+/// A wall and its material.
+#[derive(Clone, Debug)]
+pub struct Wall {
+    pub name: String,
+    pub shape: WallShape,
+    pub material: MaterialId,
+    pub span: Span,
+}
+
+/// Where an insertion places particles.
+#[derive(Clone, Debug)]
+pub enum Region {
+    Box(Aabb),
+    /// Cylinder along coordinate `axis`, cross-section centre `center`, extent `lo..hi`.
+    Cylinder {
+        axis: usize,
+        center: Vec3,
+        radius: Real,
+        lo: Real,
+        hi: Real,
+    },
+}
+
+/// How much an insertion places.
+#[derive(Clone, Copy, Debug)]
+pub enum Amount {
+    Count(usize),
+    /// Total mass, kg.
+    Mass(Real),
+}
+
+/// Random non-overlapping placement of a template mix in a region.
+#[derive(Clone, Debug)]
+pub struct Insert {
+    pub name: String,
+    pub region: Region,
+    /// Templates with mass fractions (summing to 1).
+    pub mix: Vec<(TemplateId, Real)>,
+    pub amount: Amount,
+    /// Initial velocity of the inserted particles, m/s.
+    pub velocity: Vec3,
+    pub span: Span,
+}
+
+/// Fields a dump can write.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DumpField {
+    Id,
+    Position,
+    Velocity,
+    AngularVelocity,
+    Radius,
+    Template,
+    Force,
+}
+
+impl DumpField {
+    pub const ALL: [(DumpField, &'static str); 7] = [
+        (DumpField::Id, "id"),
+        (DumpField::Position, "position"),
+        (DumpField::Velocity, "velocity"),
+        (DumpField::AngularVelocity, "omega"),
+        (DumpField::Radius, "radius"),
+        (DumpField::Template, "template"),
+        (DumpField::Force, "force"),
+    ];
+    pub fn name(self) -> &'static str {
+        DumpField::ALL
+            .iter()
+            .find(|(f, _)| *f == self)
+            .map(|(_, n)| *n)
+            .unwrap_or("?")
+    }
+}
+
+/// A periodic HDF5 dump.
+#[derive(Clone, Debug)]
+pub struct Dump {
+    pub name: String,
+    /// Seconds of simulated time between frames.
+    pub every: Real,
+    pub fields: Vec<DumpField>,
+    /// File name relative to the output folder.
+    pub file: String,
+    pub span: Span,
+}
+
+/// Built-in measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MeasureKind {
+    /// Total kinetic energy (translation + rotation), J.
+    Kinetic,
+    /// Largest overlap divided by the smaller diameter of the pair, -.
+    MaxOverlap,
+    /// Number of touching contacts (particle-particle + particle-wall).
+    Contacts,
+    /// Rebound / impact normal velocity ratio of particle 0 at its first wall impact.
+    Rebound,
+}
+
+/// A measure and its sampling schedule.
+#[derive(Clone, Debug)]
+pub struct Measure {
+    pub name: String,
+    pub kind: MeasureKind,
+    /// Seconds between samples (the rebound measure watches every step).
+    pub every: Real,
+    pub span: Span,
+}
+
+/// One stage of the run, in deck order.
+#[derive(Clone, Debug)]
+pub enum Stage {
+    /// Perform an insertion (index into [`Scene::inserts`]).
+    Insert(usize),
+    /// Integrate for a fixed simulated time, s.
+    Run { duration: Real, span: Span },
+    /// Integrate until the kinetic energy stays below `kinetic` (J) for `hold` seconds, or
+    /// `max` seconds have passed.
+    RunUntilRest {
+        kinetic: Option<Real>,
+        hold: Real,
+        max: Real,
+        span: Span,
+    },
+}
+
+/// How the time step is chosen.
+#[derive(Clone, Copy, Debug)]
+pub enum TimestepSpec {
+    /// A fraction of the smallest contact duration t_n.
+    Auto {
+        fraction: Real,
+    },
+    Fixed(Real),
+}
+
+/// The validated scene.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub title: String,
+    pub seed: u64,
+    pub domain: Aabb,
+    pub gravity: Vec3,
+    pub materials: IndexMap<String, Material>,
+    pub contacts: ContactTable,
+    pub templates: IndexMap<String, Template>,
+    pub walls: IndexMap<String, Wall>,
+    pub inserts: Vec<Insert>,
+    pub dumps: Vec<Dump>,
+    pub measures: Vec<Measure>,
+    pub stages: Vec<Stage>,
+    pub timestep_spec: TimestepSpec,
+    /// The resolved time step, s.
+    pub timestep: Real,
+    /// Verlet skin, m.
+    pub skin: Real,
+    /// Deck variables after overrides, in deck order (name -> SI value).
+    pub variables: IndexMap<String, Real>,
+    /// The deck's path and full text (stored in dumps for provenance).
+    pub deck_path: String,
+    pub deck_text: String,
+}
+
+impl Scene {
+    /// Largest template radius, m.
+    pub fn max_radius(&self) -> Real {
+        self.templates
+            .values()
+            .map(|t| t.radius)
+            .fold(0.0, Real::max)
+    }
+}

@@ -1,0 +1,43 @@
+//! The plan: what this scene needs, decided once from the scene, printed by `demdeck check`.
+
+use super::{PairParams, Scene};
+use crate::math::Real;
+
+/// Kernels and constants chosen for one scene.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    /// Some pair has mu_roll > 0: the rolling-torque kernel runs.
+    pub rolling: bool,
+    /// Some pair has mu > 0: the tangential spring with history runs.
+    pub tangential: bool,
+    /// Number of template types; `pair[i * n_types + j]` are the constants for templates i, j.
+    pub n_types: usize,
+    /// Per template pair constants; `None` where the material pair has no law (then the
+    /// scene guarantees the pair never touches... or validation refused the deck).
+    pub pair: Vec<Option<PairParams>>,
+    /// Per (template, wall) constants: `wall[t * n_walls + w]`.
+    pub n_walls: usize,
+    pub wall: Vec<Option<PairParams>>,
+    /// Smallest contact duration over all pairs that can touch, s.
+    pub tn_min: Real,
+    /// The time step, s.
+    pub dt: Real,
+    /// Human-readable decisions, one line each ("rolling friction: off, no pair sets muroll").
+    pub notes: Vec<String>,
+}
+
+impl Plan {
+    pub fn pair(&self, ti: u16, tj: u16) -> Option<&PairParams> {
+        self.pair[ti as usize * self.n_types + tj as usize].as_ref()
+    }
+    pub fn wall(&self, t: u16, w: usize) -> Option<&PairParams> {
+        self.wall[t as usize * self.n_walls + w].as_ref()
+    }
+}
+
+impl Plan {
+    /// Derive the plan of a validated scene.
+    pub fn from_scene(scene: &Scene) -> Plan {
+        super::build::plan_of(scene)
+    }
+}
