@@ -1,9 +1,539 @@
 //! Deck -> Scene: runs the commands in order through the registry, evaluates variables and
 //! units, resolves names, and validates the whole scene. Also derives the Plan.
 
-use super::Scene;
-use super::contact::{PairParams, kappa};
+use super::args::Args;
+use super::contact::{ContactTable, PairLaw, PairParams, kappa};
 use super::plan::Plan;
+use super::registry::{self, COMMANDS};
+use super::{
+    Aabb, Amount, Dump, Insert, Material, MaterialId, Measure, Scene, Stage, Template, TemplateId,
+    TimestepSpec, Wall,
+};
+use crate::deck::ast::{Command, Deck, Token, TokenKind};
+use crate::deck::diagnostic::{Diagnostic, Diagnostics, did_you_mean};
+use crate::deck::expr;
+use crate::deck::source::{SourceMap, Span, Spanned};
+use crate::deck::units::{self, Dim, Quantity};
+use crate::math::{Real, Vec3, vec3};
+use indexmap::IndexMap;
+
+/// Scene under construction; the registry's builders fill it in deck order.
+pub struct Builder<'s> {
+    pub sources: &'s SourceMap,
+    pub diags: Diagnostics,
+    pub vars: IndexMap<String, Quantity>,
+    overrides: IndexMap<String, (Token, bool)>,
+    pub title: Option<String>,
+    pub seed: Option<u64>,
+    pub domain: Option<(Aabb, Span)>,
+    pub gravity: Vec3,
+    pub materials: Vec<Material>,
+    material_names: IndexMap<String, Span>,
+    contacts: Vec<(MaterialId, MaterialId, PairLaw)>,
+    default_contact: Option<PairLaw>,
+    templates: IndexMap<String, Template>,
+    walls: IndexMap<String, Wall>,
+    pub inserts: Vec<Insert>,
+    pub dumps: Vec<Dump>,
+    pub measures: Vec<Measure>,
+    pub stages: Vec<Stage>,
+    pub timestep: Option<(TimestepSpec, Span)>,
+    pub skin: Option<Real>,
+}
+
+/// A built scene and the warnings found on the way.
+pub struct Built {
+    pub scene: Scene,
+    pub warnings: Diagnostics,
+}
+
+/// Build and validate a scene. `overrides` are `--set NAME=VALUE` values, already parsed
+/// (their spans point into the sources named after the flag). Errors are all collected.
+pub fn from_deck(
+    deck: &Deck,
+    sources: &SourceMap,
+    deck_path: &str,
+    overrides: Vec<(Spanned<String>, Token)>,
+) -> Result<Built, Diagnostics> {
+    let mut b = Builder {
+        sources,
+        diags: Diagnostics::default(),
+        vars: IndexMap::new(),
+        overrides: overrides
+            .into_iter()
+            .map(|(n, t)| (n.node, (t, false)))
+            .collect(),
+        title: None,
+        seed: None,
+        domain: None,
+        gravity: vec3(0.0, 0.0, -9.81),
+        materials: Vec::new(),
+        material_names: IndexMap::new(),
+        contacts: Vec::new(),
+        default_contact: None,
+        templates: IndexMap::new(),
+        walls: IndexMap::new(),
+        inserts: Vec::new(),
+        dumps: Vec::new(),
+        measures: Vec::new(),
+        stages: Vec::new(),
+        timestep: None,
+        skin: None,
+    };
+    for cmd in &deck.commands {
+        match registry::find(&cmd.name.node) {
+            Some(spec) => (spec.build)(&mut b, cmd),
+            None => {
+                let mut d = Diagnostic::error(format!("unknown command `{}`", cmd.name.node))
+                    .at(cmd.name.span, "not a deck command");
+                d = match did_you_mean(&cmd.name.node, COMMANDS.iter().map(|c| c.name)) {
+                    Some(s) => d.help(format!("did you mean `{s}`?")),
+                    None => d.help("`demdeck help` lists the commands"),
+                };
+                b.diags.push(d);
+            }
+        }
+    }
+    for (name, (tok, used)) in &b.overrides {
+        if !used {
+            let names: Vec<&str> = b.vars.keys().map(String::as_str).collect();
+            let mut d =
+                Diagnostic::error(format!("--set {name}: the deck has no variable `{name}`"))
+                    .at(tok.span, "value given here");
+            if let Some(s) = did_you_mean(name, names.iter().copied()) {
+                d = d.help(format!("did you mean `{s}`?"));
+            }
+            b.diags.push(d);
+        }
+    }
+    let scene = b.finish(deck_path);
+    let Builder { diags, .. } = b;
+    let mut errors = diags;
+    match scene {
+        Some(scene) if !errors.has_errors() => {
+            let (errs, warnings) = validate(&scene);
+            errors.extend(errs);
+            if errors.has_errors() {
+                return Err(errors);
+            }
+            let mut all = Diagnostics(errors.0);
+            all.extend(warnings);
+            Ok(Built {
+                scene,
+                warnings: all,
+            })
+        }
+        _ => Err(errors),
+    }
+}
+
+impl Builder<'_> {
+    /// `variable NAME VALUE`, with `--set NAME=...` taking the place of VALUE.
+    pub fn define_variable(&mut self, c: &Command) {
+        let mut a = Args::new(c, &self.vars, &mut self.diags);
+        let Some(name) = a.word("a variable name") else {
+            return;
+        };
+        if a.at_end() {
+            a.word("a value");
+            return;
+        }
+        let idx = a.position();
+        a.skip(1);
+        a.finish();
+        let deck_tok = &c.args[idx];
+        let tok = match self.overrides.get_mut(&name.node) {
+            Some((t, used)) => {
+                *used = true;
+                t.clone()
+            }
+            None => deck_tok.clone(),
+        };
+        let TokenKind::Num { expr, unit } = &tok.kind else {
+            self.diags.push(
+                Diagnostic::error(format!(
+                    "variable `{}` needs a number, found a word",
+                    name.node
+                ))
+                .at(
+                    tok.span,
+                    "expected a number (with optional unit) or ${expression}",
+                ),
+            );
+            return;
+        };
+        let names: Vec<&str> = self.vars.keys().map(String::as_str).collect();
+        let q = match expr::eval(expr, &|n| self.vars.get(n).copied(), &names) {
+            Ok(q) => q,
+            Err(d) => {
+                let d = if d.primary.is_none() {
+                    d.at(tok.span, "while evaluating this value")
+                } else {
+                    d
+                };
+                self.diags.push(d);
+                return;
+            }
+        };
+        // A variable keeps the dimension of its unit (or of its expression).
+        let value = match unit {
+            Some(u) if q.dim.is_some_and(|d| d != Dim::NONE) => {
+                self.diags.push(
+                    Diagnostic::error("a unit after a value that already has one")
+                        .at(u.span, "second unit"),
+                );
+                return;
+            }
+            Some(u) => {
+                let (f, d) = units::lookup(&u.node).expect("grammar only admits known units");
+                Quantity::with(q.value * f, d)
+            }
+            None => q,
+        };
+        self.vars.insert(name.node, value);
+    }
+
+    pub fn declare_material(&mut self, name: Spanned<String>, m: Material) {
+        if let Some(prev) = self.material_names.get(&name.node) {
+            self.diags.push(
+                Diagnostic::error(format!("material `{}` is declared twice", name.node))
+                    .at(name.span, "declared again here")
+                    .also(*prev, "first declared here"),
+            );
+            return;
+        }
+        self.material_names.insert(name.node, name.span);
+        self.materials.push(m);
+    }
+
+    /// Resolve a material name, reporting unknown names with a suggestion.
+    pub fn material_id(&mut self, name: &Spanned<String>) -> Option<MaterialId> {
+        if let Some(i) = self.material_names.get_index_of(&name.node) {
+            return Some(i as MaterialId);
+        }
+        let mut d = Diagnostic::error(format!("unknown material `{}`", name.node))
+            .at(name.span, "not declared");
+        d = match did_you_mean(&name.node, self.material_names.keys().map(String::as_str)) {
+            Some(s) => d.help(format!("did you mean `{s}`?")),
+            None => d.help(format!(
+                "declare it first: `material {} density .. youngs .. poisson ..`",
+                name.node
+            )),
+        };
+        self.diags.push(d);
+        None
+    }
+
+    pub fn contact_default(&mut self, law: PairLaw, span: Span) {
+        if let Some(prev) = &self.default_contact {
+            self.diags.push(
+                Diagnostic::error("`contact default` is given twice")
+                    .at(span, "again here")
+                    .also(prev.span, "first here"),
+            );
+        }
+        self.default_contact = Some(law);
+    }
+
+    pub fn contact_pair(&mut self, i: MaterialId, j: MaterialId, law: PairLaw, span: Span) {
+        if let Some((_, _, prev)) = self
+            .contacts
+            .iter()
+            .find(|(a, b, _)| (a.min(b), a.max(b)) == (&i.min(j), &i.max(j)))
+        {
+            self.diags.push(
+                Diagnostic::error(format!(
+                    "the contact law of `{}` and `{}` is given twice",
+                    self.materials[i as usize].name, self.materials[j as usize].name
+                ))
+                .at(span, "again here")
+                .also(prev.span, "first here"),
+            );
+            return;
+        }
+        self.contacts.push((i, j, law));
+    }
+
+    pub fn declare_template(&mut self, name: Spanned<String>, t: Template) {
+        if let Some(prev) = self.templates.get(&name.node) {
+            self.diags.push(
+                Diagnostic::error(format!("template `{}` is declared twice", name.node))
+                    .at(name.span, "declared again here")
+                    .also(prev.span, "first declared here"),
+            );
+            return;
+        }
+        self.templates.insert(name.node, t);
+    }
+
+    pub fn template_id(&mut self, name: &Spanned<String>) -> Option<TemplateId> {
+        if let Some(i) = self.templates.get_index_of(&name.node) {
+            return Some(i as TemplateId);
+        }
+        let mut d = Diagnostic::error(format!("unknown template `{}`", name.node))
+            .at(name.span, "not declared");
+        d = match did_you_mean(&name.node, self.templates.keys().map(String::as_str)) {
+            Some(s) => d.help(format!("did you mean `{s}`?")),
+            None => d.help(format!(
+                "declare it first: `template {} sphere diameter .. material ..`",
+                name.node
+            )),
+        };
+        self.diags.push(d);
+        None
+    }
+
+    pub fn declare_wall(&mut self, name: Spanned<String>, w: Wall) {
+        if let Some(prev) = self.walls.get(&name.node) {
+            self.diags.push(
+                Diagnostic::error(format!("wall `{}` is declared twice", name.node))
+                    .at(name.span, "declared again here")
+                    .also(prev.span, "first declared here"),
+            );
+            return;
+        }
+        self.walls.insert(name.node, w);
+    }
+
+    /// Assemble the scene (None if a required piece is missing; reported).
+    fn finish(&mut self, deck_path: &str) -> Option<Scene> {
+        let main = self.sources.files.first();
+        let Some((domain, _)) = self.domain else {
+            self.diags.push(
+                Diagnostic::error("the deck has no `domain`")
+                    .help("add e.g. `domain -0.05 0.05 -0.05 0.05 0 0.2` (bounds in m); particles leaving it are removed"),
+            );
+            return None;
+        };
+        let mut contacts = ContactTable::new(self.materials.len());
+        for (i, j, law) in &self.contacts {
+            contacts.set(*i, *j, law.clone());
+        }
+        contacts.default = self.default_contact.clone();
+        let skin = self.skin.unwrap_or_else(|| {
+            0.1 * 2.0
+                * self
+                    .templates
+                    .values()
+                    .map(|t| t.radius)
+                    .fold(0.0, Real::max)
+        });
+        let mut scene = Scene {
+            title: self.title.clone().unwrap_or_else(|| deck_path.to_string()),
+            seed: self.seed.unwrap_or(1),
+            domain,
+            gravity: self.gravity,
+            materials: self
+                .materials
+                .iter()
+                .map(|m| (m.name.clone(), m.clone()))
+                .collect(),
+            contacts,
+            templates: self.templates.clone(),
+            walls: self.walls.clone(),
+            inserts: self.inserts.clone(),
+            dumps: self.dumps.clone(),
+            measures: self.measures.clone(),
+            stages: self.stages.clone(),
+            timestep_spec: self
+                .timestep
+                .map(|t| t.0)
+                .unwrap_or(TimestepSpec::Auto { fraction: 0.05 }),
+            timestep: 0.0,
+            timestep_span: self.timestep.map(|t| t.1),
+            skin,
+            variables: self
+                .vars
+                .iter()
+                .map(|(k, v)| (k.clone(), v.value))
+                .collect(),
+            deck_path: deck_path.to_string(),
+            deck_text: main.map(|f| f.text.clone()).unwrap_or_default(),
+        };
+        scene.timestep = match scene.timestep_spec {
+            TimestepSpec::Fixed(dt) => dt,
+            TimestepSpec::Auto { fraction } => {
+                fraction
+                    * contact_durations(&scene)
+                        .first()
+                        .map(|c| c.tn)
+                        .unwrap_or(f64::INFINITY)
+            }
+        };
+        if !scene.timestep.is_finite() {
+            self.diags.push(
+                Diagnostic::error(
+                    "`timestep auto` needs at least one particle template with a contact law",
+                )
+                .help("give an explicit `timestep DT` or declare templates and contacts"),
+            );
+            return None;
+        }
+        Some(scene)
+    }
+}
+
+/// The contact duration of one pair type that can occur in the scene.
+#[derive(Clone, Debug)]
+pub struct Duration {
+    pub tn: Real,
+    /// "template `pom5` / template `pom5`" or "template `pom5` / wall `floor`"
+    pub what: String,
+}
+
+/// Templates that some insertion places.
+pub fn inserted_templates(scene: &Scene) -> Vec<TemplateId> {
+    let mut v: Vec<TemplateId> = scene
+        .inserts
+        .iter()
+        .flat_map(|i| i.mix.iter().map(|m| m.0))
+        .collect();
+    v.sort_unstable();
+    v.dedup();
+    v
+}
+
+/// Contact durations of all pair types that can touch, shortest first.
+pub fn contact_durations(scene: &Scene) -> Vec<Duration> {
+    let mats: Vec<_> = scene.materials.values().collect();
+    let ts = inserted_templates(scene);
+    let tpl: Vec<_> = scene.templates.values().collect();
+    let mut out = Vec::new();
+    for (k, &i) in ts.iter().enumerate() {
+        let ti = tpl[i as usize];
+        for &j in &ts[k..] {
+            let tj = tpl[j as usize];
+            if let Some(law) = scene.contacts.get(ti.material, tj.material) {
+                let p = PairParams::derive(
+                    law,
+                    kappa(mats[ti.material as usize], mats[tj.material as usize]),
+                    ti.mass * tj.mass / (ti.mass + tj.mass),
+                );
+                out.push(Duration {
+                    tn: p.tn,
+                    what: format!("template `{}` / template `{}`", ti.name, tj.name),
+                });
+            }
+        }
+        for w in scene.walls.values() {
+            if let Some(law) = scene.contacts.get(ti.material, w.material) {
+                let p = PairParams::derive(
+                    law,
+                    kappa(mats[ti.material as usize], mats[w.material as usize]),
+                    ti.mass,
+                );
+                out.push(Duration {
+                    tn: p.tn,
+                    what: format!("template `{}` / wall `{}`", ti.name, w.name),
+                });
+            }
+        }
+    }
+    out.sort_by(|a, b| a.tn.total_cmp(&b.tn));
+    out
+}
+
+/// The largest time step accepted, as a fraction of the shortest contact duration. Above it
+/// velocity Verlet misses the restitution by more than about 1 % and overlaps are poorly
+/// resolved; the study uses t_n/20 (the default of `timestep auto`).
+pub const MAX_STEP_FRACTION: Real = 0.1;
+
+/// Checks that need the whole scene. Returns (errors, warnings).
+fn validate(scene: &Scene) -> (Diagnostics, Diagnostics) {
+    let mut errors = Diagnostics::default();
+    let mut warnings = Diagnostics::default();
+    let ts = inserted_templates(scene);
+    let tpl: Vec<_> = scene.templates.values().collect();
+    let mats: Vec<_> = scene.materials.values().collect();
+    let insert_of = |t: TemplateId| {
+        scene
+            .inserts
+            .iter()
+            .find(|i| i.mix.iter().any(|m| m.0 == t))
+            .map(|i| i.span)
+    };
+    let missing = |a: MaterialId, b: MaterialId| {
+        format!(
+            "add `contact {} {} kn .. en .. mu ..`, or a `contact default kn .. en .. mu ..` line for every pair without one",
+            mats[a as usize].name, mats[b as usize].name
+        )
+    };
+    for (k, &i) in ts.iter().enumerate() {
+        let ti = tpl[i as usize];
+        for &j in &ts[k..] {
+            let tj = tpl[j as usize];
+            if scene.contacts.get(ti.material, tj.material).is_none() {
+                errors.push(
+                    Diagnostic::error(format!(
+                        "no contact law for materials `{}` and `{}`: templates `{}` and `{}` are both inserted and can touch",
+                        mats[ti.material as usize].name, mats[tj.material as usize].name, ti.name, tj.name
+                    ))
+                    .at(insert_of(j).unwrap_or(tj.span), "inserted here")
+                    .help(missing(ti.material, tj.material)),
+                );
+            }
+        }
+        for w in scene.walls.values() {
+            if scene.contacts.get(ti.material, w.material).is_none() {
+                errors.push(
+                    Diagnostic::error(format!(
+                        "no contact law for materials `{}` and `{}`: template `{}` can touch wall `{}`",
+                        mats[ti.material as usize].name, mats[w.material as usize].name, ti.name, w.name
+                    ))
+                    .at(w.span, "this wall")
+                    .also(insert_of(i).unwrap_or(ti.span), "particles inserted here")
+                    .help(missing(ti.material, w.material)),
+                );
+            }
+        }
+    }
+    if let (TimestepSpec::Fixed(dt), Some(short)) =
+        (scene.timestep_spec, contact_durations(scene).first())
+    {
+        let safe = MAX_STEP_FRACTION * short.tn;
+        let span = scene.timestep_span;
+        if dt > safe {
+            let mut d = Diagnostic::error(format!(
+                "time step {dt:.4e} s is above the stability limit: the largest safe step is t_n/10 = {safe:.4e} s (t_n = {:.4e} s for {})",
+                short.tn, short.what
+            ))
+            .help(format!("use `timestep {safe:.3e}` or less, or `timestep auto` (t_n/20 = {:.4e} s)", short.tn / 20.0));
+            if let Some(s) = span {
+                d = d.at(s, format!("{:.2} t_n", dt / short.tn));
+            }
+            errors.push(d);
+        } else if dt > short.tn / 20.0 {
+            let mut d = Diagnostic::warning(format!(
+                "time step {dt:.4e} s is {:.3} t_n (t_n = {:.4e} s for {}); the study uses t_n/20 or less",
+                dt / short.tn,
+                short.tn,
+                short.what
+            ));
+            if let Some(s) = span {
+                d = d.at(s, "coarse time step");
+            }
+            warnings.push(d);
+        }
+    }
+    if !scene
+        .stages
+        .iter()
+        .any(|s| matches!(s, Stage::Run { .. } | Stage::RunUntilRest { .. }))
+    {
+        warnings.push(Diagnostic::warning(
+            "the deck has no `run` command: nothing will be simulated",
+        ));
+    }
+    for ins in &scene.inserts {
+        if let Amount::Count(0) = ins.amount {
+            warnings.push(
+                Diagnostic::warning(format!("insert `{}` places no particles", ins.name))
+                    .at(ins.span, "count 0"),
+            );
+        }
+    }
+    (errors, warnings)
+}
 
 /// Derive per-pair constants and feature switches for a scene.
 pub fn plan_of(scene: &Scene) -> Plan {

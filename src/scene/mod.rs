@@ -1,6 +1,7 @@
 //! The validated simulation graph: everything a run needs, typed, in SI units, with names
 //! resolved to ids. Built from a deck by `scene::build`; immutable afterwards.
 
+pub mod args;
 pub mod build;
 pub mod contact;
 pub mod plan;
@@ -239,6 +240,8 @@ pub struct Scene {
     pub timestep_spec: TimestepSpec,
     /// The resolved time step, s.
     pub timestep: Real,
+    /// Where the deck set the time step, if it did.
+    pub timestep_span: Option<Span>,
     /// Verlet skin, m.
     pub skin: Real,
     /// Deck variables after overrides, in deck order (name -> SI value).

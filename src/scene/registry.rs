@@ -1,1 +1,837 @@
+//! The deck command table: name, help text (syntax, example, defaults) and builder. The
+//! single dispatch point: it also drives `demdeck help` and "did you mean".
 
+use super::args::Args;
+use super::build::Builder;
+use super::contact::PairLaw;
+use super::{
+    Aabb, Amount, Dump, DumpField, Insert, Material, Measure, MeasureKind, Region, Side, Stage,
+    Template, TimestepSpec, Wall, WallShape,
+};
+use crate::deck::ast::Command;
+use crate::deck::diagnostic::Diagnostic;
+use crate::deck::source::Spanned;
+use crate::deck::units::Dim;
+use crate::math::{Real, Vec3, vec3};
+
+/// One deck command.
+pub struct CommandSpec {
+    pub name: &'static str,
+    pub summary: &'static str,
+    pub syntax: &'static str,
+    pub example: &'static str,
+    pub defaults: &'static str,
+    pub build: fn(&mut Builder, &Command),
+}
+
+impl CommandSpec {
+    /// The help page printed by `demdeck help NAME`.
+    pub fn help(&self) -> String {
+        format!(
+            "{} - {}\n\nSyntax:\n  {}\n\nExample:\n  {}\n\nDefaults:\n  {}\n",
+            self.name,
+            self.summary,
+            self.syntax.replace('\n', "\n  "),
+            self.example.replace('\n', "\n  "),
+            self.defaults.replace('\n', "\n  ")
+        )
+    }
+}
+
+/// Look up a command by name.
+pub fn find(name: &str) -> Option<&'static CommandSpec> {
+    COMMANDS.iter().find(|c| c.name == name)
+}
+
+/// All commands, in the order a deck usually uses them.
+pub static COMMANDS: &[CommandSpec] = &[
+    CommandSpec {
+        name: "title",
+        summary: "a one-line description of the experiment, stored in dumps and summary.json",
+        syntax: "title WORDS... | title \"TEXT\"",
+        example: "title \"5 mm POM dropped on steel\"",
+        defaults: "the deck's file name",
+        build: build_title,
+    },
+    CommandSpec {
+        name: "seed",
+        summary: "seed of every random choice (insertion); same deck + seed = same numbers",
+        syntax: "seed N",
+        example: "seed 42",
+        defaults: "seed 1",
+        build: build_seed,
+    },
+    CommandSpec {
+        name: "variable",
+        summary: "define a named value, used as ${NAME} or in ${expressions}; `--set NAME=VALUE` overrides it",
+        syntax: "variable NAME VALUE        (VALUE: a number with optional unit, or ${expression})",
+        example: "variable d 5 mm\nvariable r ${d/2}\ntemplate p sphere diameter ${d} material pom",
+        defaults: "none; a variable must be defined before use",
+        build: build_variable,
+    },
+    CommandSpec {
+        name: "include",
+        summary: "read another deck file here (path relative to the including deck)",
+        syntax: "include FILE",
+        example: "include materials.deck",
+        defaults: "-",
+        build: |_, _| {},
+    },
+    CommandSpec {
+        name: "domain",
+        summary: "the simulation box; particles leaving it are removed and counted as lost",
+        syntax: "domain XLO XHI YLO YHI ZLO ZHI",
+        example: "domain -50 50 -50 50 0 200 mm   (the unit applies to the number it follows; bare numbers are metres)\ndomain -0.05 0.05 -0.05 0.05 0 0.2",
+        defaults: "required",
+        build: build_domain,
+    },
+    CommandSpec {
+        name: "gravity",
+        summary: "gravitational acceleration vector",
+        syntax: "gravity GX GY GZ",
+        example: "gravity 0 0 -9.81",
+        defaults: "gravity 0 0 -9.81 (m/s2)",
+        build: build_gravity,
+    },
+    CommandSpec {
+        name: "material",
+        summary: "a bulk material: density, Young's modulus, Poisson's ratio",
+        syntax: "material NAME density RHO youngs E poisson NU",
+        example: "material pom density 1430 kg/m3 youngs 2.84 GPa poisson 0.35",
+        defaults: "all three required; poisson in (-1, 0.5)",
+        build: build_material,
+    },
+    CommandSpec {
+        name: "contact",
+        summary: "contact law of a material pair: linear spring-dashpot (restitution-exact damping), tangential spring with history and Coulomb limit, constant-directional-torque rolling friction",
+        syntax: "contact MAT1 MAT2 kn KN en EN mu MU [muroll L] [limit_force on|off] [rolling_force total|elastic]\ncontact default kn KN en EN mu MU [muroll L] ...",
+        example: "contact pom steel kn 1e5 N/m en 0.80 mu 0.4074 muroll 6.99e-5 m",
+        defaults: "muroll 0 (no rolling friction), limit_force off, rolling_force total (the study's |F_n|; `elastic` is LIGGGHTS cdt's k_n delta).\nA material pair with no `contact` line uses `contact default` if given; without one, a pair that can touch is an error.",
+        build: build_contact,
+    },
+    CommandSpec {
+        name: "template",
+        summary: "a particle template: a sphere of a material",
+        syntax: "template NAME sphere diameter D material MAT    (or radius R)",
+        example: "template pom5 sphere diameter 5 mm material pom",
+        defaults: "-",
+        build: build_template,
+    },
+    CommandSpec {
+        name: "wall",
+        summary: "a static wall: infinite plane, finite cylinder, or closed box",
+        syntax: "wall NAME plane point X Y Z normal NX NY NZ material MAT\nwall NAME cylinder axis x|y|z center C1 C2 radius R extent LO HI [side inside|outside] material MAT\nwall NAME box XLO XHI YLO YHI ZLO ZHI material MAT\n(cylinder centre: the two other coordinates in x, y, z order; extent: along the axis)",
+        example: "wall floor plane point 0 0 0 normal 0 0 1 material steel\nwall cup cylinder axis z center 0 0 radius 35 mm extent 0 150 mm side inside material acrylic",
+        defaults: "cylinder side inside; a plane's particles are on the side its normal points to",
+        build: build_wall,
+    },
+    CommandSpec {
+        name: "insert",
+        summary: "random non-overlapping placement of particles in a region, from the deck seed",
+        syntax: "insert NAME pack region box XLO XHI YLO YHI ZLO ZHI  template T [fraction F] [template T2 fraction F2 ...]  count N | mass M  [velocity VX VY VZ]\ninsert NAME pack region cylinder axis x|y|z center C1 C2 radius R extent LO HI  template T ...  count N | mass M",
+        example: "insert bed pack region cylinder axis z center 0 0 radius 34 mm extent 2 mm 140 mm template pom5 mass 0.2 kg",
+        defaults: "fraction 1 for a single template (fractions are mass fractions and must sum to 1); velocity 0 0 0",
+        build: build_insert,
+    },
+    CommandSpec {
+        name: "timestep",
+        summary: "the integration time step",
+        syntax: "timestep auto [fraction F] | timestep DT",
+        example: "timestep auto fraction 0.05\ntimestep 2 us",
+        defaults: "timestep auto fraction 0.05 (t_n/20, the study's choice). An explicit DT above t_n/10 of the stiffest/lightest contact is refused; above t_n/20 gives a warning.",
+        build: build_timestep,
+    },
+    CommandSpec {
+        name: "skin",
+        summary: "Verlet neighbour-list skin distance",
+        syntax: "skin DISTANCE",
+        example: "skin 0.7 mm",
+        defaults: "10 % of the largest template diameter",
+        build: build_skin,
+    },
+    CommandSpec {
+        name: "dump",
+        summary: "write particle frames to an HDF5 file (with an XDMF sidecar for ParaView)",
+        syntax: "dump NAME hdf5 every DT [file PATH] [fields F...]   (fields: id position velocity omega radius template force)",
+        example: "dump pile hdf5 every 10 ms fields position velocity radius",
+        defaults: "file NAME.h5 in the output folder; fields id position velocity omega radius template",
+        build: build_dump,
+    },
+    CommandSpec {
+        name: "measure",
+        summary: "a measured quantity, sampled on a schedule into summary.json",
+        syntax: "measure NAME kinetic|overlap|contacts|rebound [every DT]",
+        example: "measure e rebound\nmeasure ke kinetic every 1 ms",
+        defaults: "every 1 ms. Always measured as well: kinetic energy, max overlap / diameter, contact count.\nrebound: normal velocity after / before the first wall impact of particle 0 (watched every step).",
+        build: build_measure,
+    },
+    CommandSpec {
+        name: "run",
+        summary: "integrate for a time, or until the particles are at rest",
+        syntax: "run DURATION\nrun until rest [kinetic E] [hold T] max DURATION",
+        example: "run 0.5 s\nrun until rest kinetic 1e-7 J max 3 s",
+        defaults: "kinetic: total mass x 0.5 x (1 mm/s)^2 (a mean speed of 1 mm/s); hold 0.05 s (the energy must stay below for that long)",
+        build: build_run,
+    },
+];
+
+fn build_title(b: &mut Builder, c: &Command) {
+    let words: Vec<String> = c
+        .args
+        .iter()
+        .map(|t| {
+            b.sources.get(t.span.file).text[t.span.start..t.span.end]
+                .trim_matches('"')
+                .to_string()
+        })
+        .collect();
+    b.title = Some(words.join(" "));
+}
+
+fn build_seed(b: &mut Builder, c: &Command) {
+    let (vars, diags) = (&b.vars, &mut b.diags);
+    let mut a = Args::new(c, vars, diags);
+    if let Some(s) = a.integer("the seed") {
+        b.seed = Some(s);
+    }
+    a.finish();
+}
+
+fn build_variable(b: &mut Builder, c: &Command) {
+    b.define_variable(c);
+}
+
+fn build_domain(b: &mut Builder, c: &Command) {
+    let mut a = Args::new(c, &b.vars, &mut b.diags);
+    let bounds = aabb(&mut a, "domain");
+    a.finish();
+    if let Some(bx) = bounds {
+        b.domain = Some((bx, c.span));
+    }
+}
+
+/// Six lengths XLO XHI YLO YHI ZLO ZHI, each LO < HI.
+fn aabb(a: &mut Args, what: &str) -> Option<Aabb> {
+    let mut v = [0.0; 6];
+    let mut ok = true;
+    let names = ["XLO", "XHI", "YLO", "YHI", "ZLO", "ZHI"];
+    for (i, n) in names.iter().enumerate() {
+        match a.quantity(Dim::LENGTH, &format!("{what} {n}")) {
+            Some(x) => v[i] = x,
+            None => return None,
+        }
+    }
+    for k in 0..3 {
+        if v[2 * k] >= v[2 * k + 1] {
+            ok = false;
+        }
+    }
+    if !ok {
+        a.diags.push(
+            Diagnostic::error(format!(
+                "{what}: each lower bound must be below its upper bound"
+            ))
+            .at(a.cmd.span, "bounds in order XLO XHI YLO YHI ZLO ZHI"),
+        );
+        return None;
+    }
+    Some(Aabb {
+        lo: vec3(v[0], v[2], v[4]),
+        hi: vec3(v[1], v[3], v[5]),
+    })
+}
+
+fn build_gravity(b: &mut Builder, c: &Command) {
+    let mut a = Args::new(c, &b.vars, &mut b.diags);
+    let g = a.vec3(Dim::ACCELERATION, "gravity");
+    a.finish();
+    if let Some(g) = g {
+        b.gravity = g;
+    }
+}
+
+fn build_material(b: &mut Builder, c: &Command) {
+    let mut a = Args::new(c, &b.vars, &mut b.diags);
+    let Some(name) = a.word("a material name") else {
+        return;
+    };
+    let (mut density, mut youngs, mut poisson) = (None, None, None);
+    while let Some(k) = a.key(&["density", "youngs", "poisson"]) {
+        match k.node.as_str() {
+            "density" => density = a.positive(Dim::DENSITY, "density"),
+            "youngs" => youngs = a.positive(Dim::PRESSURE, "Young's modulus"),
+            _ => {
+                poisson = a.checked(Dim::NONE, "Poisson's ratio", "in (-1, 0.5)", |v| {
+                    v > -1.0 && v < 0.5
+                })
+            }
+        }
+    }
+    a.require(&["density", "youngs", "poisson"]);
+    let (Some(density), Some(youngs), Some(poisson)) = (density, youngs, poisson) else {
+        return;
+    };
+    let m = Material {
+        name: name.node.clone(),
+        density,
+        youngs,
+        poisson,
+        span: name.span,
+    };
+    b.declare_material(name, m);
+}
+
+fn build_contact(b: &mut Builder, c: &Command) {
+    let mut a = Args::new(c, &b.vars, &mut b.diags);
+    let Some(m1) = a.word("a material name (or `default`)") else {
+        return;
+    };
+    let m2 = if m1.node == "default" {
+        None
+    } else {
+        match a.word("the second material name") {
+            Some(m) => Some(m),
+            None => return,
+        }
+    };
+    let mut law = PairLaw {
+        kn: 0.0,
+        en: 0.0,
+        mu: 0.0,
+        muroll: 0.0,
+        limit_force: false,
+        rolling_elastic: false,
+        span: c.span,
+    };
+    let mut ok = true;
+    while let Some(k) = a.key(&["kn", "en", "mu", "muroll", "limit_force", "rolling_force"]) {
+        let v = match k.node.as_str() {
+            "kn" => a
+                .positive(Dim::STIFFNESS, "normal stiffness kn")
+                .map(|v| law.kn = v),
+            "en" => a
+                .checked(
+                    Dim::NONE,
+                    "coefficient of restitution en",
+                    "in (0, 1]",
+                    |v| v > 0.0 && v <= 1.0,
+                )
+                .map(|v| law.en = v),
+            "mu" => a
+                .checked(Dim::NONE, "friction coefficient mu", ">= 0", |v| v >= 0.0)
+                .map(|v| law.mu = v),
+            "muroll" => a
+                .checked(Dim::LENGTH, "rolling friction length muroll", ">= 0", |v| {
+                    v >= 0.0
+                })
+                .map(|v| law.muroll = v),
+            "limit_force" => a
+                .choice("limit_force setting", &["on", "off"])
+                .map(|w| law.limit_force = w.node == "on"),
+            _ => a
+                .choice("rolling_force setting", &["total", "elastic"])
+                .map(|w| law.rolling_elastic = w.node == "elastic"),
+        };
+        ok &= v.is_some();
+    }
+    ok &= a.require(&["kn", "en", "mu"]);
+    if !ok {
+        return;
+    }
+    match m2 {
+        None => b.contact_default(law, c.span),
+        Some(m2) => {
+            let (i, j) = (b.material_id(&m1), b.material_id(&m2));
+            if let (Some(i), Some(j)) = (i, j) {
+                b.contact_pair(i, j, law, c.span);
+            }
+        }
+    }
+}
+
+fn build_template(b: &mut Builder, c: &Command) {
+    let mut a = Args::new(c, &b.vars, &mut b.diags);
+    let Some(name) = a.word("a template name") else {
+        return;
+    };
+    if a.choice("a template kind", &["sphere"]).is_none() {
+        return;
+    }
+    let (mut radius, mut material) = (None, None);
+    while let Some(k) = a.key(&["diameter", "radius", "material"]) {
+        match k.node.as_str() {
+            "diameter" => radius = a.positive(Dim::LENGTH, "diameter").map(|d| d / 2.0),
+            "radius" => radius = a.positive(Dim::LENGTH, "radius"),
+            _ => material = a.word("a material name"),
+        }
+    }
+    if !a.has("diameter") && !a.has("radius") {
+        a.require(&["diameter"]);
+    }
+    a.require(&["material"]);
+    let (Some(radius), Some(material)) = (radius, material) else {
+        return;
+    };
+    let Some(mid) = b.material_id(&material) else {
+        return;
+    };
+    let density = b.materials[mid as usize].density;
+    let mass = density * 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+    let t = Template {
+        name: name.node.clone(),
+        radius,
+        material: mid,
+        mass,
+        inertia: 0.4 * mass * radius * radius,
+        span: name.span,
+    };
+    b.declare_template(name, t);
+}
+
+fn axis_of(a: &mut Args) -> Option<usize> {
+    a.choice("an axis", &["x", "y", "z"])
+        .map(|w| match w.node.as_str() {
+            "x" => 0,
+            "y" => 1,
+            _ => 2,
+        })
+}
+
+/// The cross-section centre: the two coordinates other than `axis`, in x, y, z order.
+fn centre_of(a: &mut Args, axis: usize) -> Option<Vec3> {
+    let c1 = a.quantity(Dim::LENGTH, "centre coordinate 1");
+    let c2 = a.quantity(Dim::LENGTH, "centre coordinate 2");
+    let (c1, c2) = (c1?, c2?);
+    let mut c = Vec3::zeros();
+    let others: Vec<usize> = (0..3).filter(|&k| k != axis).collect();
+    c[others[0]] = c1;
+    c[others[1]] = c2;
+    Some(c)
+}
+
+/// A cylinder given by `axis A center C1 C2 radius R extent LO HI [side S]`, in any order.
+struct CylinderArgs {
+    axis: usize,
+    center: Vec3,
+    radius: Real,
+    lo: Real,
+    hi: Real,
+    side: Side,
+}
+
+/// Read cylinder keywords; any keyword in `extra` is handed to `on_extra`, so a command's
+/// own keywords may be mixed with the cylinder's.
+fn cylinder_args(
+    a: &mut Args,
+    extra: &[&str],
+    on_extra: &mut dyn FnMut(&mut Args, &Spanned<String>),
+) -> Option<CylinderArgs> {
+    let (mut axis, mut center_at, mut radius, mut extent, mut side) =
+        (None, None, None, None, Side::Inside);
+    let mut keys = vec!["axis", "center", "radius", "extent", "side"];
+    keys.extend_from_slice(extra);
+    while let Some(k) = a.key(&keys) {
+        match k.node.as_str() {
+            "axis" => axis = axis_of(a),
+            "center" => {
+                // The centre's coordinates depend on the axis: read them once it is known.
+                center_at = Some(a.position());
+                a.skip(2);
+            }
+            "radius" => radius = a.positive(Dim::LENGTH, "radius"),
+            "extent" => {
+                let lo = a.quantity(Dim::LENGTH, "extent LO");
+                let hi = a.quantity(Dim::LENGTH, "extent HI");
+                extent = lo.zip(hi);
+            }
+            "side" => {
+                side = match a.choice("a side", &["inside", "outside"])?.node.as_str() {
+                    "outside" => Side::Outside,
+                    _ => Side::Inside,
+                }
+            }
+            _ => on_extra(a, &k),
+        }
+    }
+    if !a.require(&["axis", "center", "radius", "extent"]) {
+        return None;
+    }
+    let axis = axis?;
+    let here = a.position();
+    a.seek(center_at?);
+    let center = centre_of(a, axis);
+    a.seek(here);
+    let (lo, hi) = extent?;
+    if lo >= hi {
+        a.diags
+            .push(Diagnostic::error("extent: LO must be below HI").at(a.cmd.span, "extent LO HI"));
+        return None;
+    }
+    Some(CylinderArgs {
+        axis,
+        center: center?,
+        radius: radius?,
+        lo,
+        hi,
+        side,
+    })
+}
+
+fn build_wall(b: &mut Builder, c: &Command) {
+    let mut a = Args::new(c, &b.vars, &mut b.diags);
+    let Some(name) = a.word("a wall name") else {
+        return;
+    };
+    let Some(kind) = a.choice("a wall shape", &["plane", "cylinder", "box"]) else {
+        return;
+    };
+    let mut material = None;
+    let shape = match kind.node.as_str() {
+        "plane" => {
+            let (mut point, mut normal) = (None, None);
+            while let Some(k) = a.key(&["point", "normal", "material"]) {
+                match k.node.as_str() {
+                    "point" => point = a.vec3(Dim::LENGTH, "point"),
+                    "normal" => {
+                        let span = a.next_span();
+                        normal = a.vec3(Dim::NONE, "normal");
+                        if normal.is_some_and(|n| n.norm() == 0.0) {
+                            a.diags.push(
+                                Diagnostic::error("the normal must not be zero")
+                                    .at(span, "zero vector"),
+                            );
+                            normal = None;
+                        }
+                    }
+                    _ => material = a.word("a material name"),
+                }
+            }
+            a.require(&["point", "normal", "material"]);
+            let (Some(point), Some(normal)) = (point, normal) else {
+                return;
+            };
+            WallShape::Plane {
+                point,
+                normal: normal.normalize(),
+            }
+        }
+        "cylinder" => {
+            let cyl = cylinder_args(&mut a, &["material"], &mut |a, _| {
+                material = a.word("a material name")
+            });
+            a.require(&["material"]);
+            let Some(cyl) = cyl else { return };
+            WallShape::Cylinder {
+                axis: cyl.axis,
+                center: cyl.center,
+                radius: cyl.radius,
+                lo: cyl.lo,
+                hi: cyl.hi,
+                side: cyl.side,
+            }
+        }
+        _ => {
+            let Some(bx) = aabb(&mut a, "box") else {
+                return;
+            };
+            while a.key(&["material"]).is_some() {
+                material = a.word("a material name");
+            }
+            a.require(&["material"]);
+            WallShape::Box(bx)
+        }
+    };
+    a.finish();
+    let Some(material) = material else { return };
+    let Some(mid) = b.material_id(&material) else {
+        return;
+    };
+    b.declare_wall(
+        name.clone(),
+        Wall {
+            name: name.node,
+            shape,
+            material: mid,
+            span: c.span,
+        },
+    );
+}
+
+/// What an `insert` line has said so far, apart from its region.
+#[derive(Default)]
+struct InsertParts {
+    mix: Vec<(Spanned<String>, Option<Real>)>,
+    amount: Option<Amount>,
+    velocity: Vec3,
+}
+
+const INSERT_KEYS: [&str; 5] = ["template", "fraction", "count", "mass", "velocity"];
+
+fn insert_key(a: &mut Args, k: &Spanned<String>, p: &mut InsertParts) {
+    match k.node.as_str() {
+        "template" => {
+            if let Some(t) = a.word("a template name") {
+                p.mix.push((t, None));
+            }
+        }
+        "fraction" => {
+            let f = a.checked(Dim::NONE, "mass fraction", "in (0, 1]", |v| {
+                v > 0.0 && v <= 1.0
+            });
+            match p.mix.last_mut() {
+                Some(last) if last.1.is_none() => last.1 = f,
+                _ => a.diags.push(
+                    Diagnostic::error("`fraction` must follow a `template NAME`")
+                        .at(k.span, "no template before it"),
+                ),
+            }
+        }
+        "count" => {
+            p.amount = a
+                .integer("particle count")
+                .map(|n| Amount::Count(n as usize))
+        }
+        "mass" => p.amount = a.positive(Dim::MASS, "total mass").map(Amount::Mass),
+        _ => p.velocity = a.vec3(Dim::VELOCITY, "velocity").unwrap_or_default(),
+    }
+}
+
+fn build_insert(b: &mut Builder, c: &Command) {
+    let mut a = Args::new(c, &b.vars, &mut b.diags);
+    let Some(name) = a.word("an insertion name") else {
+        return;
+    };
+    if a.choice("an insertion style", &["pack"]).is_none() {
+        return;
+    }
+    a.set_repeatable(&["template", "fraction"]);
+    let mut region = None;
+    let mut p = InsertParts::default();
+    let mut keys = vec!["region"];
+    keys.extend_from_slice(&INSERT_KEYS);
+    while let Some(k) = a.key(&keys) {
+        if k.node != "region" {
+            insert_key(&mut a, &k, &mut p);
+            continue;
+        }
+        let Some(kind) = a.choice("a region shape", &["box", "cylinder"]) else {
+            return;
+        };
+        region = if kind.node == "box" {
+            aabb(&mut a, "region").map(Region::Box)
+        } else {
+            cylinder_args(&mut a, &INSERT_KEYS, &mut |a, k| insert_key(a, k, &mut p)).map(|c| {
+                Region::Cylinder {
+                    axis: c.axis,
+                    center: c.center,
+                    radius: c.radius,
+                    lo: c.lo,
+                    hi: c.hi,
+                }
+            })
+        };
+    }
+    if a.has("count") && a.has("mass") {
+        a.diags.push(
+            Diagnostic::error("give either `count` or `mass`, not both").at(c.span, "both given"),
+        );
+    }
+    if !a.has("count") && !a.has("mass") {
+        a.require(&["count"]);
+    }
+    a.require(&["region"]);
+    if p.mix.is_empty() {
+        a.require(&["template"]);
+    }
+    let (Some(region), Some(amount)) = (region, p.amount) else {
+        return;
+    };
+    let single = p.mix.len() == 1;
+    let mut resolved = Vec::new();
+    let mut sum = 0.0;
+    for (t, f) in &p.mix {
+        let f = match f {
+            Some(f) => *f,
+            None if single => 1.0,
+            None => {
+                b.diags.push(
+                    Diagnostic::error(format!("template `{}` needs a `fraction` in a mix", t.node))
+                        .at(t.span, "mass fraction missing")
+                        .help("write `template A fraction 0.5 template B fraction 0.5`"),
+                );
+                return;
+            }
+        };
+        sum += f;
+        resolved.extend(b.template_id(t).map(|id| (id, f)));
+    }
+    if (sum - 1.0).abs() > 1e-9 {
+        b.diags.push(
+            Diagnostic::error(format!("mass fractions sum to {sum}, not 1"))
+                .at(c.span, "fractions of this insert"),
+        );
+        return;
+    }
+    if resolved.len() != p.mix.len() {
+        return;
+    }
+    let index = b.inserts.len();
+    b.inserts.push(Insert {
+        name: name.node,
+        region,
+        mix: resolved,
+        amount,
+        velocity: p.velocity,
+        span: c.span,
+    });
+    b.stages.push(Stage::Insert(index));
+}
+
+fn build_timestep(b: &mut Builder, c: &Command) {
+    let mut a = Args::new(c, &b.vars, &mut b.diags);
+    let spec = if c.args.first().and_then(|t| t.word()) == Some("auto") {
+        a.word("auto");
+        let mut fraction = 0.05;
+        while let Some(_k) = a.key(&["fraction"]) {
+            fraction = a
+                .checked(Dim::NONE, "fraction of t_n", "in (0, 0.1]", |v| {
+                    v > 0.0 && v <= 0.1
+                })
+                .unwrap_or(fraction);
+        }
+        TimestepSpec::Auto { fraction }
+    } else {
+        match a.positive(Dim::TIME, "the time step") {
+            Some(dt) => TimestepSpec::Fixed(dt),
+            None => return,
+        }
+    };
+    a.finish();
+    b.timestep = Some((spec, c.span));
+}
+
+fn build_skin(b: &mut Builder, c: &Command) {
+    let mut a = Args::new(c, &b.vars, &mut b.diags);
+    let s = a.positive(Dim::LENGTH, "skin distance");
+    a.finish();
+    if s.is_some() {
+        b.skin = s;
+    }
+}
+
+fn build_dump(b: &mut Builder, c: &Command) {
+    let mut a = Args::new(c, &b.vars, &mut b.diags);
+    let Some(name) = a.word("a dump name") else {
+        return;
+    };
+    if a.choice("a dump format", &["hdf5"]).is_none() {
+        return;
+    }
+    let (mut every, mut file, mut fields) = (None, None, None);
+    while let Some(k) = a.key(&["every", "file", "fields"]) {
+        match k.node.as_str() {
+            "every" => every = a.positive(Dim::TIME, "dump interval"),
+            "file" => file = a.word("a file name").map(|w| w.node),
+            _ => {
+                let names: Vec<&str> = DumpField::ALL.iter().map(|(_, n)| *n).collect();
+                let mut list = Vec::new();
+                while let Some(w) = a.peek_word() {
+                    if ["every", "file"].contains(&w) {
+                        break;
+                    }
+                    match a.choice("a dump field", &names) {
+                        Some(f) => list.extend(
+                            DumpField::ALL
+                                .iter()
+                                .filter(|(_, n)| *n == f.node)
+                                .map(|(d, _)| *d),
+                        ),
+                        None => return,
+                    }
+                }
+                fields = Some(list);
+            }
+        }
+    }
+    a.require(&["every"]);
+    a.finish();
+    let Some(every) = every else { return };
+    let fields = fields.unwrap_or_else(|| {
+        use DumpField::*;
+        vec![Id, Position, Velocity, AngularVelocity, Radius, Template]
+    });
+    let file = file.unwrap_or_else(|| format!("{}.h5", name.node));
+    b.dumps.push(Dump {
+        name: name.node,
+        every,
+        fields,
+        file,
+        span: c.span,
+    });
+}
+
+fn build_measure(b: &mut Builder, c: &Command) {
+    let mut a = Args::new(c, &b.vars, &mut b.diags);
+    let Some(name) = a.word("a measure name") else {
+        return;
+    };
+    let Some(kind) = a.choice(
+        "a measure kind",
+        &["kinetic", "overlap", "contacts", "rebound"],
+    ) else {
+        return;
+    };
+    let mut every = 1e-3;
+    while let Some(_k) = a.key(&["every"]) {
+        every = a.positive(Dim::TIME, "sampling interval").unwrap_or(every);
+    }
+    a.finish();
+    let kind = match kind.node.as_str() {
+        "kinetic" => MeasureKind::Kinetic,
+        "overlap" => MeasureKind::MaxOverlap,
+        "contacts" => MeasureKind::Contacts,
+        _ => MeasureKind::Rebound,
+    };
+    b.measures.push(Measure {
+        name: name.node,
+        kind,
+        every,
+        span: c.span,
+    });
+}
+
+fn build_run(b: &mut Builder, c: &Command) {
+    let mut a = Args::new(c, &b.vars, &mut b.diags);
+    if c.args.first().and_then(|t| t.word()) == Some("until") {
+        a.word("until");
+        if a.choice("a stop condition", &["rest"]).is_none() {
+            return;
+        }
+        let (mut kinetic, mut hold, mut max) = (None, 0.05, None);
+        while let Some(k) = a.key(&["kinetic", "hold", "max"]) {
+            match k.node.as_str() {
+                "kinetic" => kinetic = a.positive(Dim::ENERGY, "kinetic energy threshold"),
+                "hold" => hold = a.positive(Dim::TIME, "hold time").unwrap_or(hold),
+                _ => max = a.positive(Dim::TIME, "maximum duration"),
+            }
+        }
+        a.require(&["max"]);
+        if let Some(max) = max {
+            b.stages.push(Stage::RunUntilRest {
+                kinetic,
+                hold,
+                max,
+                span: c.span,
+            });
+        }
+    } else {
+        let d = a.positive(Dim::TIME, "run duration");
+        a.finish();
+        if let Some(duration) = d {
+            b.stages.push(Stage::Run {
+                duration,
+                span: c.span,
+            });
+        }
+    }
+}
