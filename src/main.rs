@@ -1,5 +1,183 @@
-//! The `demdeck` command line.
+//! The `demdeck` command line: run, check, help.
 
-fn main() {
-    println!("demdeck");
+use clap::{Parser, Subcommand};
+use demdeck::deck::{Diagnostics, SourceMap};
+use demdeck::run::{self, Progress, RunError, RunOptions};
+use demdeck::scene::{self, check, plan::Plan, registry};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Exit code for a deck the user has to fix.
+const EXIT_BAD_DECK: u8 = 2;
+/// Exit code for a simulation stopped by a stability guard.
+const EXIT_UNSTABLE: u8 = 3;
+
+#[derive(Parser)]
+#[command(name = "demdeck", version, about = "Discrete Element Method simulations of granular materials, driven by .deck files", disable_help_subcommand = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a deck: writes dumps and summary.json into the output folder.
+    Run {
+        deck: PathBuf,
+        /// Output folder [default: out/<deck name>/].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (results are identical for any count).
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// Override a deck variable: --set NAME=VALUE (VALUE may carry a unit: --set d="7 mm").
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<String>,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Check a deck without running it: print every problem, or the resolved scene and plan.
+    Check {
+        deck: PathBuf,
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<String>,
+        /// Output folder whose writability is checked [default: out/<deck name>/].
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Help on a deck command (`demdeck help contact`), or list them all.
+    Help { topic: Option<String> },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Help { topic } => help(topic.as_deref()),
+        Command::Check { deck, set, out } => {
+            let out = out.unwrap_or_else(|| default_out(&deck));
+            let (sources, built) = scene::load(&deck, &set);
+            let built = match built {
+                Ok(b) => b,
+                Err(d) => return bad_deck(&d, &sources),
+            };
+            let (counts, mut diags) = check::trial_inserts(&built.scene);
+            diags.extend(run::probe_outputs(&built.scene, &out));
+            let mut all = built.warnings;
+            all.extend(diags);
+            if all.has_errors() {
+                return bad_deck(&all, &sources);
+            }
+            print_diags(&all, &sources);
+            let plan = Plan::from_scene(&built.scene);
+            print!("{}", check::report(&built.scene, &plan, &counts));
+            ExitCode::SUCCESS
+        }
+        Command::Run { deck, out, threads, set, quiet } => {
+            let out = out.unwrap_or_else(|| default_out(&deck));
+            let (sources, built) = scene::load(&deck, &set);
+            let built = match built {
+                Ok(b) => b,
+                Err(d) => return bad_deck(&d, &sources),
+            };
+            print_diags(&built.warnings, &sources);
+            let progress = if quiet {
+                Progress::Quiet
+            } else if std::io::stderr().is_terminal() {
+                Progress::Bar
+            } else {
+                Progress::Log
+            };
+            let opts = RunOptions { out_dir: out.clone(), threads: threads.max(1), progress };
+            match run::execute(&built.scene, &opts) {
+                Ok(summary) => {
+                    let path = out.join("summary.json");
+                    if let Err(e) = summary.write(&path) {
+                        eprintln!("error: cannot write {}: {e}", path.display());
+                        return ExitCode::FAILURE;
+                    }
+                    println!(
+                        "{}: {} particles, {} steps, {:.4} s simulated in {:.2} s wall time",
+                        deck.display(),
+                        summary.particles,
+                        summary.steps,
+                        summary.sim_time_s,
+                        summary.wall_time_s
+                    );
+                    for (name, m) in &summary.measures {
+                        if let Some(v) = m.value {
+                            println!("  {name:<18} {v:.6e} {}", m.unit);
+                        }
+                    }
+                    println!("  summary: {}", path.display());
+                    ExitCode::SUCCESS
+                }
+                Err(RunError::Deck(d)) => bad_deck(&d, &sources),
+                Err(RunError::Unstable(d)) => {
+                    eprint!("{}", d.render(&sources, std::io::stderr().is_terminal()));
+                    ExitCode::from(EXIT_UNSTABLE)
+                }
+                Err(RunError::Output(e)) => {
+                    eprintln!("error: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
+    }
+}
+
+fn default_out(deck: &Path) -> PathBuf {
+    let stem = deck.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "deck".into());
+    Path::new("out").join(stem)
+}
+
+fn print_diags(d: &Diagnostics, sources: &SourceMap) {
+    if !d.0.is_empty() {
+        eprint!("{}", d.render(sources, std::io::stderr().is_terminal()));
+    }
+}
+
+fn bad_deck(d: &Diagnostics, sources: &SourceMap) -> ExitCode {
+    print_diags(d, sources);
+    let n = d.errors().count();
+    eprintln!("{n} error{} in the deck", if n == 1 { "" } else { "s" });
+    ExitCode::from(EXIT_BAD_DECK)
+}
+
+fn help(topic: Option<&str>) -> ExitCode {
+    match topic {
+        None => {
+            println!("demdeck - DEM simulations driven by .deck files\n");
+            println!("Usage: demdeck run DECK [--out DIR] [--threads N] [--set NAME=VALUE]...");
+            println!("       demdeck check DECK [--set NAME=VALUE]...");
+            println!("       demdeck help COMMAND | units\n");
+            println!("Deck commands (one per line; `#` comments; `&` continues a line):");
+            for c in registry::COMMANDS {
+                println!("  {:<10} {}", c.name, c.summary);
+            }
+            ExitCode::SUCCESS
+        }
+        Some("units") => {
+            println!("Units (a bare number is SI; a unit applies to the number it follows):");
+            for (u, f, d) in demdeck::deck::units::UNITS {
+                println!("  {u:<6} = {f:e} {}  ({})", d, d.describe());
+            }
+            ExitCode::SUCCESS
+        }
+        Some(name) => match registry::find(name) {
+            Some(c) => {
+                print!("{}", c.help());
+                ExitCode::SUCCESS
+            }
+            None => {
+                let names = registry::COMMANDS.iter().map(|c| c.name);
+                match demdeck::deck::diagnostic::did_you_mean(name, names) {
+                    Some(s) => eprintln!("error: no deck command `{name}`; did you mean `{s}`?"),
+                    None => eprintln!("error: no deck command `{name}`; `demdeck help` lists them"),
+                }
+                ExitCode::from(EXIT_BAD_DECK)
+            }
+        },
+    }
 }

@@ -1,1 +1,401 @@
+//! Drives a scene through its stages: insertion, integration, measures, dumps, progress and
+//! the summary. The engine knows nothing of files or schedules; this module owns them.
 
+use crate::deck::diagnostic::{Diagnostic, Diagnostics};
+use crate::engine::Engine;
+use crate::math::{Real, Vec3};
+use crate::output::h5::{Frame, H5Dump, OutputError, RunInfo};
+use crate::output::summary::{MeasureSummary, StageSummary, Summary};
+use crate::scene::plan::Plan;
+use crate::scene::{MeasureKind, Scene, Stage};
+use indexmap::IndexMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// How progress is shown.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Progress {
+    /// A progress bar (on a terminal).
+    Bar,
+    /// Plain log lines on stderr (not a terminal).
+    Log,
+    Quiet,
+}
+
+/// Options of one run.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    pub out_dir: PathBuf,
+    pub threads: usize,
+    pub progress: Progress,
+}
+
+/// Why a run stopped early.
+#[derive(Debug)]
+pub enum RunError {
+    /// The deck asks for something impossible (exit code 2).
+    Deck(Diagnostics),
+    /// The simulation became unstable (exit code 3).
+    Unstable(Diagnostic),
+    /// A file could not be written (exit code 1).
+    Output(OutputError),
+}
+
+impl From<OutputError> for RunError {
+    fn from(e: OutputError) -> Self {
+        RunError::Output(e)
+    }
+}
+
+/// Sampling interval of the built-in measures, s.
+const BUILTIN_EVERY: Real = 1e-3;
+
+/// Speed below which particles count as at rest for `run until rest` without `kinetic`, m/s.
+const REST_SPEED: Real = 1e-3;
+
+/// Check, before anything runs, that every dump file can be created.
+pub fn probe_outputs(scene: &Scene, out_dir: &Path) -> Diagnostics {
+    let mut d = Diagnostics::default();
+    for dump in &scene.dumps {
+        let path = out_dir.join(&dump.file);
+        if let Err(e) = crate::output::h5::probe_writable(&path) {
+            d.push(
+                Diagnostic::error(format!("dump `{}` cannot be written: {e}", dump.name))
+                    .at(dump.span, "this dump")
+                    .help("choose another `--out` folder or `file` name"),
+            );
+        }
+    }
+    d
+}
+
+/// Run a validated scene to the end; writes dumps and `summary.json` into `opts.out_dir`.
+pub fn execute(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
+    std::fs::create_dir_all(&opts.out_dir)
+        .map_err(|e| RunError::Output(OutputError::from_io(&opts.out_dir, e)))?;
+    let probe = probe_outputs(scene, &opts.out_dir);
+    if probe.has_errors() {
+        return Err(RunError::Deck(probe));
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads)
+        .build()
+        .expect("a thread pool of the requested size");
+    let plan = Plan::from_scene(scene);
+    pool.install(|| Driver::new(scene, &plan, opts)?.run())
+}
+
+struct Schedule {
+    every: Real,
+    next: Real,
+}
+
+impl Schedule {
+    fn new(every: Real) -> Self {
+        Schedule { every, next: 0.0 }
+    }
+    /// Due at time `t` (within half a step)? Then advance past `t`.
+    fn due(&mut self, t: Real, dt: Real) -> bool {
+        if t + 0.5 * dt < self.next {
+            return false;
+        }
+        while self.next <= t + 0.5 * dt {
+            self.next += self.every;
+        }
+        true
+    }
+}
+
+/// Watches particle 0 for its first wall impact: normal velocity after / before.
+#[derive(Default)]
+struct Rebound {
+    before: Option<Vec3>,
+    in_contact: bool,
+    ratio: Option<Real>,
+}
+
+impl Rebound {
+    fn watch(&mut self, eng: &Engine, gravity: Vec3) {
+        if self.ratio.is_some() || eng.state.v.is_empty() {
+            return;
+        }
+        let v = eng.state.v[0];
+        let touching = eng.touches_wall(0);
+        match (self.in_contact, touching) {
+            (false, false) => self.before = Some(v),
+            (false, true) => self.in_contact = true,
+            (true, false) => {
+                let v_in = self.before.unwrap_or(v);
+                let n = if gravity.norm() > 0.0 { gravity.normalize() } else { v_in.normalize() };
+                let (a, b) = (v_in.dot(&n).abs(), v.dot(&n).abs());
+                self.ratio = (a > 0.0).then(|| b / a);
+            }
+            (true, true) => {}
+        }
+    }
+}
+
+struct Driver<'a> {
+    scene: &'a Scene,
+    eng: Engine<'a>,
+    opts: &'a RunOptions,
+    dumps: Vec<(H5Dump, Schedule)>,
+    measures: IndexMap<String, (MeasureKind, Schedule, MeasureSummary)>,
+    rebound: Vec<(String, Rebound)>,
+    stages: Vec<StageSummary>,
+    started: Instant,
+    bar: Option<indicatif::ProgressBar>,
+    planned: Real,
+    done_before: Real,
+    last_log: Instant,
+}
+
+impl<'a> Driver<'a> {
+    fn new(scene: &'a Scene, plan: &'a Plan, opts: &'a RunOptions) -> Result<Self, RunError> {
+        let names: Vec<String> = scene.templates.keys().cloned().collect();
+        let info = RunInfo {
+            title: &scene.title,
+            deck_path: &scene.deck_path,
+            deck_text: &scene.deck_text,
+            seed: scene.seed,
+            template_names: &names,
+            timestep: scene.timestep,
+        };
+        let mut dumps = Vec::new();
+        for d in &scene.dumps {
+            let h5 = H5Dump::create(&opts.out_dir.join(&d.file), &d.fields, &info)?;
+            dumps.push((h5, Schedule::new(d.every)));
+        }
+        let mut measures = IndexMap::new();
+        let mut rebound = Vec::new();
+        for (name, kind) in [
+            ("kinetic_energy", MeasureKind::Kinetic),
+            ("max_overlap_ratio", MeasureKind::MaxOverlap),
+            ("contacts", MeasureKind::Contacts),
+        ] {
+            measures.insert(name.to_string(), (kind, Schedule::new(BUILTIN_EVERY), MeasureSummary::new(unit(kind))));
+        }
+        for m in &scene.measures {
+            if m.kind == MeasureKind::Rebound {
+                rebound.push((m.name.clone(), Rebound::default()));
+            } else {
+                measures.insert(m.name.clone(), (m.kind, Schedule::new(m.every), MeasureSummary::new(unit(m.kind))));
+            }
+        }
+        let planned = scene
+            .stages
+            .iter()
+            .map(|s| match s {
+                Stage::Run { duration, .. } => *duration,
+                Stage::RunUntilRest { max, .. } => *max,
+                Stage::Insert(_) => 0.0,
+            })
+            .sum();
+        let bar = (opts.progress == Progress::Bar).then(|| {
+            let b = indicatif::ProgressBar::new(1000);
+            b.set_style(
+                indicatif::ProgressStyle::with_template("{bar:40} {msg} eta {eta}")
+                    .expect("a valid progress template"),
+            );
+            b
+        });
+        Ok(Driver {
+            scene,
+            eng: Engine::new(scene, plan),
+            opts,
+            dumps,
+            measures,
+            rebound,
+            stages: Vec::new(),
+            started: Instant::now(),
+            bar,
+            planned,
+            done_before: 0.0,
+            last_log: Instant::now(),
+        })
+    }
+
+    fn run(mut self) -> Result<Summary, RunError> {
+        for stage in &self.scene.stages {
+            let start = self.eng.time();
+            match stage {
+                Stage::Insert(i) => {
+                    let ins = &self.scene.inserts[*i];
+                    let placed = self.eng.insert(*i).map_err(|s| {
+                        RunError::Deck(
+                            Diagnostic::error(format!(
+                                "insert `{}` placed only {} of {} particles: the region holds about {} without overlap",
+                                ins.name, s.placed, s.requested, s.placed
+                            ))
+                            .at(ins.span, "this insertion")
+                            .help("enlarge the region (random packing fills about 30 % of its volume) or ask for fewer particles")
+                            .into(),
+                        )
+                    })?;
+                    self.stages.push(StageSummary { kind: "insert", start_s: start, end_s: start, rest_reached: None, placed: Some(placed) });
+                }
+                Stage::Run { duration, .. } => {
+                    self.integrate(start + duration, None)?;
+                    self.stages.push(StageSummary { kind: "run", start_s: start, end_s: self.eng.time(), rest_reached: None, placed: None });
+                }
+                Stage::RunUntilRest { kinetic, hold, max, .. } => {
+                    let threshold = kinetic.unwrap_or_else(|| 0.5 * self.total_mass() * REST_SPEED * REST_SPEED);
+                    let rest = self.integrate(start + max, Some((threshold, *hold)))?;
+                    self.stages.push(StageSummary {
+                        kind: "run_until_rest",
+                        start_s: start,
+                        end_s: self.eng.time(),
+                        rest_reached: Some(rest),
+                        placed: None,
+                    });
+                }
+            }
+        }
+        // Final values at the end time.
+        let t = self.eng.time();
+        for (kind, sched, s) in self.measures.values_mut() {
+            if s.time_s.last() != Some(&t) {
+                s.sample(t, sample(&self.eng, *kind));
+            }
+            sched.next = f64::INFINITY;
+        }
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+        Ok(self.summary())
+    }
+
+    fn total_mass(&self) -> Real {
+        let tpl: Vec<_> = self.scene.templates.values().collect();
+        self.eng.state.template.iter().map(|&t| tpl[t as usize].mass).sum()
+    }
+
+    /// Step until `t_end`, or until at rest when `rest = Some((threshold, hold))`. Returns
+    /// whether rest was reached.
+    fn integrate(&mut self, t_end: Real, rest: Option<(Real, Real)>) -> Result<bool, RunError> {
+        let dt = self.scene.timestep;
+        let stage_start = self.eng.time();
+        // The rest test costs a pass over the particles: do it about 20 times per hold time.
+        let check_every = rest.map(|(_, hold)| ((hold / 20.0 / dt) as u64).max(1)).unwrap_or(u64::MAX);
+        let mut below_since: Option<Real> = None;
+        self.outputs()?;
+        while self.eng.time() < t_end - 0.5 * dt {
+            self.eng.step().map_err(RunError::Unstable)?;
+            for (_, r) in &mut self.rebound {
+                r.watch(&self.eng, self.scene.gravity);
+            }
+            self.outputs()?;
+            if let Some((threshold, hold)) = rest
+                && self.eng.steps() % check_every == 0
+            {
+                let t = self.eng.time();
+                if self.eng.kinetic_energy() < threshold {
+                    let since = *below_since.get_or_insert(t);
+                    if t - since >= hold {
+                        self.progress(stage_start, t_end);
+                        self.done_before += t - stage_start;
+                        return Ok(true);
+                    }
+                } else {
+                    below_since = None;
+                }
+            }
+            if self.eng.steps() % 500 == 0 {
+                self.progress(stage_start, t_end);
+            }
+        }
+        self.done_before += t_end - stage_start;
+        Ok(false)
+    }
+
+    /// Dumps and measures that are due now.
+    fn outputs(&mut self) -> Result<(), RunError> {
+        let (t, dt) = (self.eng.time(), self.scene.timestep);
+        for (kind, sched, s) in self.measures.values_mut() {
+            if sched.due(t, dt) {
+                s.sample(t, sample(&self.eng, *kind));
+            }
+        }
+        for (dump, sched) in &mut self.dumps {
+            if sched.due(t, dt) {
+                let st = &self.eng.state;
+                dump.write_frame(&Frame {
+                    step: self.eng.steps(),
+                    time: t,
+                    id: &st.id,
+                    position: &st.x,
+                    velocity: &st.v,
+                    omega: &st.w,
+                    radius: &st.radius,
+                    template: &st.template,
+                    force: &st.f,
+                })?;
+            }
+        }
+        Ok(())
+    }
+
+    fn progress(&mut self, stage_start: Real, _t_end: Real) {
+        let t = self.eng.time();
+        let done = self.done_before + (t - stage_start);
+        let frac = if self.planned > 0.0 { (done / self.planned).min(1.0) } else { 1.0 };
+        let wall = self.started.elapsed().as_secs_f64();
+        let rate = self.eng.steps() as f64 / wall.max(1e-9);
+        let msg = format!("t = {t:.4} s, {} steps, {rate:.0} steps/s, {} particles", self.eng.steps(), self.eng.state.x.len());
+        match (&self.bar, self.opts.progress) {
+            (Some(b), _) => {
+                b.set_position((frac * 1000.0) as u64);
+                b.set_message(msg);
+            }
+            (None, Progress::Log) if self.last_log.elapsed().as_secs_f64() > 10.0 => {
+                self.last_log = Instant::now();
+                eprintln!("[{:5.1} %] {msg}", 100.0 * frac);
+            }
+            _ => {}
+        }
+    }
+
+    fn summary(self) -> Summary {
+        let mut measures: IndexMap<String, MeasureSummary> =
+            self.measures.into_iter().map(|(k, (_, _, s))| (k, s)).collect();
+        for (name, r) in self.rebound {
+            let mut s = MeasureSummary::new("");
+            s.value = r.ratio;
+            s.max = r.ratio;
+            measures.insert(name, s);
+        }
+        Summary {
+            deck: self.scene.deck_path.clone(),
+            title: self.scene.title.clone(),
+            seed: self.scene.seed,
+            particles: self.eng.state.x.len(),
+            lost: self.eng.lost(),
+            steps: self.eng.steps(),
+            sim_time_s: self.eng.time(),
+            wall_time_s: self.started.elapsed().as_secs_f64(),
+            timestep_s: self.scene.timestep,
+            threads: self.opts.threads,
+            variables: self.scene.variables.clone(),
+            stages: self.stages,
+            measures,
+            timings_s: self.eng.counters().seconds(),
+            dumps: self.dumps.iter().map(|(d, _)| d.path().display().to_string()).collect(),
+        }
+    }
+}
+
+fn unit(kind: MeasureKind) -> &'static str {
+    match kind {
+        MeasureKind::Kinetic => "J",
+        MeasureKind::MaxOverlap | MeasureKind::Contacts | MeasureKind::Rebound => "",
+    }
+}
+
+fn sample(eng: &Engine, kind: MeasureKind) -> Real {
+    match kind {
+        MeasureKind::Kinetic => eng.kinetic_energy(),
+        MeasureKind::MaxOverlap => eng.max_overlap_ratio(),
+        MeasureKind::Contacts => eng.contact_count() as Real,
+        MeasureKind::Rebound => f64::NAN,
+    }
+}

@@ -3,6 +3,7 @@
 
 pub mod args;
 pub mod build;
+pub mod check;
 pub mod contact;
 pub mod plan;
 pub mod registry;
@@ -259,4 +260,36 @@ impl Scene {
             .map(|t| t.radius)
             .fold(0.0, Real::max)
     }
+}
+
+/// Read a deck file, apply `--set NAME=VALUE` overrides and build the validated scene.
+/// The returned SourceMap renders the diagnostics.
+pub fn load(path: &std::path::Path, sets: &[String]) -> (crate::deck::SourceMap, Result<build::Built, crate::deck::Diagnostics>) {
+    use crate::deck::{Diagnostic, Diagnostics, Spanned};
+    let mut sources = crate::deck::SourceMap::default();
+    let deck = match crate::deck::load(path, &mut sources) {
+        Ok(d) => d,
+        Err(e) => return (sources, Err(e)),
+    };
+    let mut errors = Diagnostics::default();
+    let mut overrides = Vec::new();
+    for s in sets {
+        let Some((name, value)) = s.split_once('=') else {
+            errors.push(Diagnostic::error(format!("--set `{s}`: expected NAME=VALUE, e.g. --set mu=0.3")));
+            continue;
+        };
+        let label = format!("--set {name}");
+        match crate::deck::parse_value(&label, value, &mut sources) {
+            Ok(tok) => {
+                let span = tok.span;
+                overrides.push((Spanned::new(name.trim().to_string(), span), tok));
+            }
+            Err(e) => errors.extend(e),
+        }
+    }
+    if errors.has_errors() {
+        return (sources, Err(errors));
+    }
+    let built = build::from_deck(&deck, &sources, &path.display().to_string(), overrides);
+    (sources, built)
 }

@@ -1,0 +1,205 @@
+//! `demdeck check`: the resolved scene and plan as text, plus the checks that need a trial
+//! insertion (does the region hold the requested particles?).
+
+use super::build::{MAX_STEP_FRACTION, contact_durations};
+use super::plan::Plan;
+use super::{Amount, Region, Scene, Side, Stage, WallShape};
+use crate::deck::diagnostic::{Diagnostic, Diagnostics};
+use crate::math::{Real, Vec3};
+use std::fmt::Write as _;
+
+/// Bytes of engine memory per particle (state, neighbour list entries with history at
+/// about 8 neighbours, wall history), used for the estimate `check` prints.
+const BYTES_PER_PARTICLE: usize = 900;
+
+/// Perform the insertions that happen before the first run (their result is fully
+/// determined by the deck), reporting any that cannot place what was asked.
+/// Returns the number of particles per insertion (estimated for later ones).
+pub fn trial_inserts(scene: &Scene) -> (Vec<usize>, Diagnostics) {
+    let mut diags = Diagnostics::default();
+    let (mut x, mut r): (Vec<Vec3>, Vec<Real>) = (Vec::new(), Vec::new());
+    let mut counts = vec![0; scene.inserts.len()];
+    let mut before_run = true;
+    for st in &scene.stages {
+        match st {
+            Stage::Insert(i) if before_run => match crate::engine::place(scene, *i, &x, &r) {
+                Ok(p) => {
+                    counts[*i] = p.len();
+                    for (t, pos) in p {
+                        x.push(pos);
+                        r.push(scene.templates[t as usize].radius);
+                    }
+                }
+                Err(s) => {
+                    let ins = &scene.inserts[*i];
+                    counts[*i] = s.placed;
+                    diags.push(
+                        Diagnostic::error(format!(
+                            "insert `{}` cannot place {} particles without overlap: its region holds {} (found by trial placement with the deck seed)",
+                            ins.name, s.requested, s.placed
+                        ))
+                        .at(ins.span, format!("only {} of {} fit", s.placed, s.requested))
+                        .help("enlarge the region (random packing fills about 30 % of its volume) or ask for fewer particles"),
+                    );
+                }
+            },
+            Stage::Insert(i) => counts[*i] = estimate(scene, *i),
+            _ => before_run = false,
+        }
+    }
+    (counts, diags)
+}
+
+fn estimate(scene: &Scene, i: usize) -> usize {
+    let ins = &scene.inserts[i];
+    match ins.amount {
+        Amount::Count(n) => n,
+        Amount::Mass(m) => ins.mix.iter().map(|(t, f)| (f * m / scene.templates[*t as usize].mass).round() as usize).sum(),
+    }
+}
+
+fn mm(x: Real) -> String {
+    format!("{:.4} mm", x * 1e3)
+}
+
+fn v3(v: &Vec3) -> String {
+    format!("({:.4}, {:.4}, {:.4})", v.x, v.y, v.z)
+}
+
+/// The human-readable report of a scene and its plan.
+pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
+    let mut o = String::new();
+    let mats: Vec<_> = scene.materials.keys().collect();
+    let _ = writeln!(o, "deck     {}", scene.deck_path);
+    let _ = writeln!(o, "title    {}", scene.title);
+    let _ = writeln!(o, "seed     {}", scene.seed);
+    let _ = writeln!(o, "domain   {} .. {} m", v3(&scene.domain.lo), v3(&scene.domain.hi));
+    let _ = writeln!(o, "gravity  {} m/s2", v3(&scene.gravity));
+    if !scene.variables.is_empty() {
+        let vars: Vec<String> = scene.variables.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+        let _ = writeln!(o, "variables {}", vars.join(", "));
+    }
+    let _ = writeln!(o, "\nmaterials");
+    for m in scene.materials.values() {
+        let _ = writeln!(o, "  {:<10} density {} kg/m3, E {:.3e} Pa, nu {}", m.name, m.density, m.youngs, m.poisson);
+    }
+    let _ = writeln!(o, "\ntemplates");
+    for t in scene.templates.values() {
+        let _ = writeln!(
+            o,
+            "  {:<10} sphere d {}, mass {:.4e} kg, material {}",
+            t.name,
+            mm(2.0 * t.radius),
+            t.mass,
+            mats[t.material as usize]
+        );
+    }
+    let _ = writeln!(o, "\nwalls");
+    for w in scene.walls.values() {
+        let shape = match &w.shape {
+            WallShape::Plane { point, normal } => format!("plane through {} normal {}", v3(point), v3(normal)),
+            WallShape::Cylinder { axis, center, radius, lo, hi, side } => format!(
+                "cylinder along {} centre {} radius {} from {} to {}, particles {}",
+                ["x", "y", "z"][*axis],
+                v3(center),
+                mm(*radius),
+                mm(*lo),
+                mm(*hi),
+                if *side == Side::Inside { "inside" } else { "outside" }
+            ),
+            WallShape::Box(b) => format!("box {} .. {}", v3(&b.lo), v3(&b.hi)),
+        };
+        let _ = writeln!(o, "  {:<10} {shape}, material {}", w.name, mats[w.material as usize]);
+    }
+    let _ = writeln!(o, "\ncontact types (per template pair and template-wall pair)");
+    let names: Vec<_> = scene.templates.keys().collect();
+    let walls: Vec<_> = scene.walls.keys().collect();
+    for i in 0..plan.n_types {
+        for j in i..plan.n_types {
+            if let Some(p) = plan.pair(i as u16, j as u16) {
+                let _ = writeln!(
+                    o,
+                    "  {:<22} kn {:.3e} N/m, kt {:.3e} N/m, gamma_n {:.3e} kg/s, mu {}, muroll {:.3e} m, m_eff {:.3e} kg, t_n {:.4e} s",
+                    format!("{} / {}", names[i], names[j]),
+                    p.kn, p.kt, p.gamma_n, p.mu, p.muroll, p.meff, p.tn
+                );
+            }
+        }
+        for (w, wn) in walls.iter().enumerate() {
+            if let Some(p) = plan.wall(i as u16, w) {
+                let _ = writeln!(
+                    o,
+                    "  {:<22} kn {:.3e} N/m, kt {:.3e} N/m, gamma_n {:.3e} kg/s, mu {}, muroll {:.3e} m, m_eff {:.3e} kg, t_n {:.4e} s",
+                    format!("{} / wall {}", names[i], wn),
+                    p.kn, p.kt, p.gamma_n, p.mu, p.muroll, p.meff, p.tn
+                );
+            }
+        }
+    }
+    let _ = writeln!(o, "\ninsertions");
+    for (k, ins) in scene.inserts.iter().enumerate() {
+        let region = match &ins.region {
+            Region::Box(b) => format!("box {} .. {}", v3(&b.lo), v3(&b.hi)),
+            Region::Cylinder { axis, radius, lo, hi, .. } => {
+                format!("cylinder along {} radius {} from {} to {}", ["x", "y", "z"][*axis], mm(*radius), mm(*lo), mm(*hi))
+            }
+        };
+        let mix: Vec<String> = ins.mix.iter().map(|(t, f)| format!("{} {:.3}", names[*t as usize], f)).collect();
+        let _ = writeln!(o, "  {:<10} {} particles in {region}, mass fractions {}", ins.name, counts[k], mix.join(", "));
+    }
+    let n: usize = counts.iter().sum();
+    let durations = contact_durations(scene);
+    let _ = writeln!(o, "\ntime step");
+    let _ = writeln!(o, "  dt = {:.4e} s", scene.timestep);
+    if let Some(short) = durations.first() {
+        let _ = writeln!(
+            o,
+            "  dt / t_n = {:.4} (shortest contact: t_n = {:.4e} s, {}); largest accepted: t_n/{:.0}",
+            scene.timestep / short.tn,
+            short.tn,
+            short.what,
+            1.0 / MAX_STEP_FRACTION
+        );
+        let _ = writeln!(o, "  about {:.0} steps per contact", short.tn / scene.timestep);
+    }
+    let _ = writeln!(o, "  skin = {}", mm(scene.skin));
+    let _ = writeln!(o, "\nstages");
+    for st in &scene.stages {
+        let line = match st {
+            Stage::Insert(i) => format!("insert {}", scene.inserts[*i].name),
+            Stage::Run { duration, .. } => format!("run {duration} s ({:.0} steps)", duration / scene.timestep),
+            Stage::RunUntilRest { kinetic, hold, max, .. } => format!(
+                "run until rest: kinetic energy below {} for {hold} s, at most {max} s ({:.0} steps)",
+                kinetic.map_or("the default (mean speed 1 mm/s)".to_string(), |k| format!("{k:.3e} J")),
+                max / scene.timestep
+            ),
+        };
+        let _ = writeln!(o, "  {line}");
+    }
+    let _ = writeln!(o, "\noutputs");
+    for d in &scene.dumps {
+        let f: Vec<&str> = d.fields.iter().map(|f| f.name()).collect();
+        let _ = writeln!(o, "  dump {} -> {} every {} s: {}", d.name, d.file, d.every, f.join(" "));
+    }
+    let _ = writeln!(o, "  measures: kinetic_energy, max_overlap_ratio, contacts (built in, every 1 ms)");
+    for m in &scene.measures {
+        let _ = writeln!(o, "  measure {} ({:?}) every {} s", m.name, m.kind, m.every);
+    }
+    let _ = writeln!(o, "\nplan");
+    let _ = writeln!(o, "  particles: {n} spheres (sphere-only kernel, no body indirection)");
+    for note in &plan.notes {
+        let _ = writeln!(o, "  {note}");
+    }
+    let _ = writeln!(
+        o,
+        "  walls: {} static, checked against every particle each step",
+        scene.walls.len()
+    );
+    let _ = writeln!(
+        o,
+        "  memory estimate: {:.1} MiB (about {} bytes per sphere)",
+        (n * BYTES_PER_PARTICLE) as f64 / (1024.0 * 1024.0),
+        BYTES_PER_PARTICLE
+    );
+    o
+}
