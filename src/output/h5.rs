@@ -1,1 +1,389 @@
+//! HDF5 particle dumps (layout `demdeck-frames-1`).
+//!
+//! ```text
+//! /                         attributes: title, deck_path, deck (full deck text), seed (u64),
+//! │                           timestep_s (f64), creator ("demdeck <version>"),
+//! │                           templates (string array, template names by index),
+//! │                           layout ("demdeck-frames-1")
+//! └── frames/
+//!     ├── 000000/           attributes: time (f64, s), step (u64), count (u64, = N)
+//!     │   ├── id            u64     [N]             unit ""
+//!     │   ├── position      f64     [N, 3]          unit "m"
+//!     │   ├── velocity      f64     [N, 3]          unit "m/s"
+//!     │   ├── omega         f64     [N, 3]          unit "rad/s"
+//!     │   ├── radius        f64     [N]             unit "m"
+//!     │   ├── template      u16     [N]             unit ""   (index into /templates)
+//!     │   └── force         f64     [N, 3]          unit "N"
+//!     ├── 000001/
+//!     └── ...
+//! ```
+//!
+//! Frame groups are numbered from 0 with at least six zero-padded digits, so they sort in
+//! time order by name. Only the fields the deck's dump asks for are written; every dataset
+//! has a string attribute `unit`. Row `i` of every dataset in a frame is the same particle
+//! (`id[i]`); rows are not in the same order across frames, match them by `id`.
+//!
+//! Each frame is its own group with its own N because insertion makes the particle count
+//! grow during a run. H5MD instead stores one time-extensible `[T, N, 3]` dataset per field,
+//! which needs a fixed N (or padding plus a fill mask) and chunked, resizable datasets; a
+//! group per frame keeps every frame self-describing, contiguous and readable by plain
+//! indexing (`f["frames/000003/position"][:]`).
+//!
+//! The file is flushed after every frame, so a run killed between frames leaves a readable
+//! file holding every completed frame. A sidecar `<stem>.xdmf` (see [`super::xdmf`]) is
+//! rewritten after every frame for ParaView; it is only written when `position` is dumped,
+//! since XDMF grids need a geometry.
 
+use std::fs;
+use std::io;
+use std::path::{Path, PathBuf};
+
+use hdf5::types::VarLenUnicode;
+
+use super::xdmf::{self, FrameEntry};
+use crate::math::Vec3;
+use crate::scene::DumpField;
+
+/// Value of the root `layout` attribute; bump it when the layout changes.
+pub const LAYOUT: &str = "demdeck-frames-1";
+
+/// Run-wide metadata stored as root attributes.
+pub struct RunInfo<'a> {
+    pub title: &'a str,
+    pub deck_path: &'a str,
+    pub deck_text: &'a str,
+    pub seed: u64,
+    pub template_names: &'a [String],
+    /// Integration timestep, s.
+    pub timestep: f64,
+}
+
+/// One snapshot of the particles; all slices are indexed by particle row.
+pub struct Frame<'a> {
+    pub step: u64,
+    /// Simulated time, s.
+    pub time: f64,
+    pub id: &'a [u64],
+    pub position: &'a [Vec3],
+    pub velocity: &'a [Vec3],
+    pub omega: &'a [Vec3],
+    pub radius: &'a [f64],
+    pub template: &'a [u16],
+    pub force: &'a [Vec3],
+}
+
+#[derive(thiserror::Error, Debug)]
+pub enum OutputError {
+    #[error("cannot create dump `{}`: {reason}", path.display())]
+    Create { path: PathBuf, reason: String },
+    #[error("cannot write {what} to dump `{}`: {reason}", path.display())]
+    Write {
+        path: PathBuf,
+        what: String,
+        reason: String,
+    },
+    #[error("cannot write XDMF sidecar `{}`: {reason}", path.display())]
+    Sidecar { path: PathBuf, reason: String },
+    #[error(
+        "frame {frame} for dump `{}`: field `{field}` has {len} rows but `{first}` has {expected}",
+        path.display()
+    )]
+    RowMismatch {
+        path: PathBuf,
+        frame: usize,
+        field: &'static str,
+        len: usize,
+        first: &'static str,
+        expected: usize,
+    },
+}
+
+/// An open dump file; frames are appended with [`H5Dump::write_frame`].
+pub struct H5Dump {
+    file: hdf5::File,
+    frames_group: hdf5::Group,
+    path: PathBuf,
+    fields: Vec<DumpField>,
+    /// Sidecar path, `None` when `position` is not dumped.
+    xdmf_path: Option<PathBuf>,
+    /// Name of the `.h5` as the sidecar refers to it (same folder).
+    h5_name: String,
+    written: Vec<FrameEntry>,
+}
+
+fn unit(field: DumpField) -> &'static str {
+    match field {
+        DumpField::Position | DumpField::Radius => "m",
+        DumpField::Velocity => "m/s",
+        DumpField::AngularVelocity => "rad/s",
+        DumpField::Force => "N",
+        DumpField::Id | DumpField::Template => "",
+    }
+}
+
+/// "Permission denied (os error 13)" -> "permission denied", to read well after a colon.
+fn describe(err: &io::Error) -> String {
+    let text = err.to_string();
+    let text = match text.find(" (os error") {
+        Some(cut) => &text[..cut],
+        None => &text,
+    };
+    let mut chars = text.chars();
+    match chars.next() {
+        Some(first) => first.to_lowercase().chain(chars).collect(),
+        None => text.to_owned(),
+    }
+}
+
+fn vlen(text: &str) -> hdf5::Result<VarLenUnicode> {
+    text.parse::<VarLenUnicode>()
+        .map_err(|e| hdf5::Error::from(e.to_string()))
+}
+
+fn str_attr(loc: &hdf5::Location, name: &str, value: &str) -> hdf5::Result<()> {
+    loc.new_attr::<VarLenUnicode>()
+        .create(name)?
+        .write_scalar(&vlen(value)?)
+}
+
+fn scalar_attr<T: hdf5::H5Type>(loc: &hdf5::Location, name: &str, value: T) -> hdf5::Result<()> {
+    loc.new_attr::<T>().create(name)?.write_scalar(&value)
+}
+
+/// The folder a dump at `path` goes in (`.` for a bare file name).
+fn folder_of(path: &Path) -> &Path {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    }
+}
+
+/// Check before a run that a dump file can be created at `path` (folder exists or can be
+/// created, writable); no file is left behind, and folders it had to create are removed.
+pub fn probe_writable(path: &Path) -> Result<(), OutputError> {
+    let fail = |reason: String| OutputError::Create {
+        path: path.to_owned(),
+        reason,
+    };
+    let folder = folder_of(path);
+    // Folders that do not exist yet, innermost first, so they can be removed afterwards.
+    let missing: Vec<&Path> = folder.ancestors().take_while(|p| !p.exists()).collect();
+    if let Err(e) = fs::create_dir_all(folder) {
+        return Err(fail(format!(
+            "cannot create folder `{}`: {}",
+            folder.display(),
+            describe(&e)
+        )));
+    }
+    let result = if path.is_dir() {
+        Err(fail("a folder has that name".into()))
+    } else if path.exists() {
+        // Opening without truncation checks permission and keeps the old dump intact.
+        fs::OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map(drop)
+            .map_err(|e| fail(describe(&e)))
+    } else {
+        fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(path)
+            .and_then(|_| fs::remove_file(path))
+            .map_err(|e| fail(describe(&e)))
+    };
+    for dir in missing {
+        let _ = fs::remove_dir(dir);
+    }
+    result
+}
+
+impl H5Dump {
+    /// Creates (or truncates) the dump at `path`, creating its folder, and writes the run
+    /// metadata and an empty XDMF sidecar.
+    pub fn create(
+        path: &Path,
+        fields: &[DumpField],
+        info: &RunInfo,
+    ) -> Result<H5Dump, OutputError> {
+        let fail = |reason: String| OutputError::Create {
+            path: path.to_owned(),
+            reason,
+        };
+        let folder = folder_of(path);
+        fs::create_dir_all(folder).map_err(|e| {
+            fail(format!(
+                "cannot create folder `{}`: {}",
+                folder.display(),
+                describe(&e)
+            ))
+        })?;
+        // std reports permission and path problems far more readably than the HDF5 stack.
+        fs::File::create(path).map_err(|e| fail(describe(&e)))?;
+        let file = hdf5::File::create(path).map_err(|e| fail(e.to_string()))?;
+        let frames_group = write_header(&file, info).map_err(|e| OutputError::Write {
+            path: path.to_owned(),
+            what: "run metadata".into(),
+            reason: e.to_string(),
+        })?;
+        let xdmf_path = fields
+            .contains(&DumpField::Position)
+            .then(|| path.with_extension("xdmf"));
+        let h5_name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let dump = H5Dump {
+            file,
+            frames_group,
+            path: path.to_owned(),
+            fields: fields.to_vec(),
+            xdmf_path,
+            h5_name,
+            written: Vec::new(),
+        };
+        dump.flush("run metadata")?;
+        dump.write_sidecar()?;
+        Ok(dump)
+    }
+
+    /// Appends `frame` as the next `/frames/NNNNNN` group (requested fields only), then
+    /// flushes the file and rewrites the sidecar.
+    pub fn write_frame(&mut self, frame: &Frame) -> Result<(), OutputError> {
+        let index = self.written.len();
+        let count = self.check_rows(frame, index)?;
+        let group = format!("{index:06}");
+        self.write_group(&group, frame, count)
+            .map_err(|e| OutputError::Write {
+                path: self.path.clone(),
+                what: format!("frame {group}"),
+                reason: e.to_string(),
+            })?;
+        self.flush(&format!("frame {group}"))?;
+        self.written.push(FrameEntry {
+            group,
+            time: frame.time,
+            count,
+        });
+        self.write_sidecar()
+    }
+
+    /// Number of frames written so far.
+    pub fn frames(&self) -> usize {
+        self.written.len()
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Row count shared by all requested fields (`id`'s length when none is requested).
+    fn check_rows(&self, frame: &Frame, index: usize) -> Result<usize, OutputError> {
+        let rows = |field: DumpField| match field {
+            DumpField::Id => frame.id.len(),
+            DumpField::Position => frame.position.len(),
+            DumpField::Velocity => frame.velocity.len(),
+            DumpField::AngularVelocity => frame.omega.len(),
+            DumpField::Radius => frame.radius.len(),
+            DumpField::Template => frame.template.len(),
+            DumpField::Force => frame.force.len(),
+        };
+        let first = self.fields.first().copied().unwrap_or(DumpField::Id);
+        let expected = rows(first);
+        match self.fields.iter().find(|&&f| rows(f) != expected) {
+            Some(&field) => Err(OutputError::RowMismatch {
+                path: self.path.clone(),
+                frame: index,
+                field: field.name(),
+                len: rows(field),
+                first: first.name(),
+                expected,
+            }),
+            None => Ok(expected),
+        }
+    }
+
+    fn write_group(&self, name: &str, frame: &Frame, count: usize) -> hdf5::Result<()> {
+        let group = self.frames_group.create_group(name)?;
+        scalar_attr(&group, "time", frame.time)?;
+        scalar_attr(&group, "step", frame.step)?;
+        scalar_attr(&group, "count", count as u64)?;
+        for &field in &self.fields {
+            let dataset = match field {
+                DumpField::Id => write_1d(&group, field, frame.id)?,
+                DumpField::Radius => write_1d(&group, field, frame.radius)?,
+                DumpField::Template => write_1d(&group, field, frame.template)?,
+                DumpField::Position => write_vec3(&group, field, frame.position)?,
+                DumpField::Velocity => write_vec3(&group, field, frame.velocity)?,
+                DumpField::AngularVelocity => write_vec3(&group, field, frame.omega)?,
+                DumpField::Force => write_vec3(&group, field, frame.force)?,
+            };
+            str_attr(&dataset, "unit", unit(field))?;
+        }
+        Ok(())
+    }
+
+    fn flush(&self, what: &str) -> Result<(), OutputError> {
+        self.file.flush().map_err(|e| OutputError::Write {
+            path: self.path.clone(),
+            what: format!("{what} (flush)"),
+            reason: e.to_string(),
+        })
+    }
+
+    fn write_sidecar(&self) -> Result<(), OutputError> {
+        let Some(xdmf_path) = &self.xdmf_path else {
+            return Ok(());
+        };
+        let text = xdmf::render(&self.h5_name, &self.fields, &self.written);
+        xdmf::write_atomic(xdmf_path, &text).map_err(|e| OutputError::Sidecar {
+            path: xdmf_path.clone(),
+            reason: describe(&e),
+        })
+    }
+}
+
+fn write_header(file: &hdf5::File, info: &RunInfo) -> hdf5::Result<hdf5::Group> {
+    str_attr(file, "title", info.title)?;
+    str_attr(file, "deck_path", info.deck_path)?;
+    str_attr(file, "deck", info.deck_text)?;
+    scalar_attr(file, "seed", info.seed)?;
+    scalar_attr(file, "timestep_s", info.timestep)?;
+    str_attr(
+        file,
+        "creator",
+        concat!("demdeck ", env!("CARGO_PKG_VERSION")),
+    )?;
+    // A variable-length string array reads in h5py as a list of `str`, indexable by template.
+    let names = info
+        .template_names
+        .iter()
+        .map(|n| vlen(n))
+        .collect::<hdf5::Result<Vec<_>>>()?;
+    file.new_attr_builder()
+        .with_data(names.as_slice())
+        .create("templates")?;
+    str_attr(file, "layout", LAYOUT)?;
+    file.create_group("frames")
+}
+
+fn write_1d<T: hdf5::H5Type>(
+    group: &hdf5::Group,
+    field: DumpField,
+    data: &[T],
+) -> hdf5::Result<hdf5::Dataset> {
+    group
+        .new_dataset_builder()
+        .with_data(data)
+        .create(field.name())
+}
+
+fn write_vec3(group: &hdf5::Group, field: DumpField, data: &[Vec3]) -> hdf5::Result<hdf5::Dataset> {
+    let flat: Vec<f64> = data.iter().flat_map(|v| [v.x, v.y, v.z]).collect();
+    let dataset = group
+        .new_dataset::<f64>()
+        .shape([data.len(), 3])
+        .create(field.name())?;
+    dataset.write_raw(flat.as_slice())?;
+    Ok(dataset)
+}
