@@ -47,7 +47,7 @@ fn data_item(out: &mut String, h5_name: &str, group: &str, field: DumpField, cou
     };
     let _ = writeln!(
         out,
-        "        <DataItem Dimensions=\"{dims}\" NumberType=\"{number}\" Precision=\"{precision}\" \
+        "          <DataItem Dimensions=\"{dims}\" NumberType=\"{number}\" Precision=\"{precision}\" \
          Format=\"HDF\">{h5_name}:/frames/{group}/{}</DataItem>",
         field.name()
     );
@@ -63,16 +63,16 @@ pub fn render(h5_name: &str, fields: &[DumpField], frames: &[FrameEntry]) -> Str
     );
     for frame in frames {
         let (group, n) = (&frame.group, frame.count);
-        let _ = writeln!(out, "    <Grid Name=\"{group}\" GridType=\"Uniform\">");
+        let _ = writeln!(out, "      <Grid Name=\"{group}\" GridType=\"Uniform\">");
         // `{:?}` keeps full f64 precision and always prints a decimal point.
-        let _ = writeln!(out, "      <Time Value=\"{:?}\"/>", frame.time);
+        let _ = writeln!(out, "        <Time Value=\"{:?}\"/>", frame.time);
         let _ = writeln!(
             out,
-            "      <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"{n}\" NodesPerElement=\"1\"/>"
+            "        <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"{n}\" NodesPerElement=\"1\"/>"
         );
-        out.push_str("      <Geometry GeometryType=\"XYZ\">\n");
+        out.push_str("        <Geometry GeometryType=\"XYZ\">\n");
         data_item(&mut out, &h5_name, group, DumpField::Position, n);
-        out.push_str("      </Geometry>\n");
+        out.push_str("        </Geometry>\n");
         for &field in fields.iter().filter(|f| **f != DumpField::Position) {
             let kind = if layout(field).2 == 1 {
                 "Scalar"
@@ -81,13 +81,13 @@ pub fn render(h5_name: &str, fields: &[DumpField], frames: &[FrameEntry]) -> Str
             };
             let _ = writeln!(
                 out,
-                "      <Attribute Name=\"{}\" AttributeType=\"{kind}\" Center=\"Node\">",
+                "        <Attribute Name=\"{}\" AttributeType=\"{kind}\" Center=\"Node\">",
                 field.name()
             );
             data_item(&mut out, &h5_name, group, field, n);
-            out.push_str("      </Attribute>\n");
+            out.push_str("        </Attribute>\n");
         }
-        out.push_str("    </Grid>\n");
+        out.push_str("      </Grid>\n");
     }
     out.push_str("    </Grid>\n  </Domain>\n</Xdmf>\n");
     out
