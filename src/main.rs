@@ -57,18 +57,12 @@ fn main() -> ExitCode {
         Command::Help { topic } => help(topic.as_deref()),
         Command::Check { deck, set, out } => {
             let out = out.unwrap_or_else(|| default_out(&deck));
-            let (sources, built) = scene::load(&deck, &set);
-            let built = match built {
-                Ok(b) => b,
+            let (sources, result) = check::diagnose(&deck, &set, &out);
+            let (built, counts) = match result {
+                Ok(r) => r,
                 Err(d) => return bad_deck(&d, &sources),
             };
-            let (counts, mut diags) = check::trial_inserts(&built.scene);
-            diags.extend(run::probe_outputs(&built.scene, &out));
-            let mut all = built.warnings;
-            all.extend(diags);
-            if all.has_errors() {
-                return bad_deck(&all, &sources);
-            }
+            let all = built.warnings;
             print_diags(&all, &sources);
             let plan = Plan::from_scene(&built.scene);
             print!("{}", check::report(&built.scene, &plan, &counts));

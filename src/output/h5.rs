@@ -220,7 +220,11 @@ impl H5Dump {
         })?;
         // std reports permission and path problems far more readably than the HDF5 stack.
         fs::File::create(path).map_err(|e| fail(describe(&e)))?;
-        let file = hdf5::File::create(path).map_err(|e| fail(e.to_string()))?;
+        // No object modification times: the same run must give a byte-identical file.
+        let file = hdf5::File::with_options()
+            .with_fcpl(|p| p.obj_track_times(false))
+            .create(path)
+            .map_err(|e| fail(e.to_string()))?;
         let frames_group = write_header(&file, info).map_err(|e| OutputError::Write {
             path: path.to_owned(),
             what: "run metadata".into(),

@@ -5,12 +5,35 @@ use super::build::{MAX_STEP_FRACTION, contact_durations};
 use super::plan::Plan;
 use super::{Amount, Region, Scene, Side, Stage, WallShape};
 use crate::deck::diagnostic::{Diagnostic, Diagnostics};
+use crate::deck::source::SourceMap;
 use crate::math::{Real, Vec3};
 use std::fmt::Write as _;
 
 /// Bytes of engine memory per particle (state, neighbour list entries with history at
 /// about 8 neighbours, wall history), used for the estimate `check` prints.
 const BYTES_PER_PARTICLE: usize = 900;
+
+/// Everything `demdeck check` verifies: the deck itself, trial insertions, and that the
+/// dumps can be written under `out_dir`. On success: the scene, particles per insertion,
+/// and the warnings.
+pub fn diagnose(
+    path: &std::path::Path,
+    sets: &[String],
+    out_dir: &std::path::Path,
+) -> (SourceMap, Result<(super::build::Built, Vec<usize>), Diagnostics>) {
+    let (sources, built) = super::load(path, sets);
+    let mut built = match built {
+        Ok(b) => b,
+        Err(d) => return (sources, Err(d)),
+    };
+    let (counts, mut diags) = trial_inserts(&built.scene);
+    diags.extend(crate::run::probe_outputs(&built.scene, out_dir));
+    if diags.has_errors() {
+        return (sources, Err(diags));
+    }
+    built.warnings.extend(diags);
+    (sources, Ok((built, counts)))
+}
 
 /// Perform the insertions that happen before the first run (their result is fully
 /// determined by the deck), reporting any that cannot place what was asked.
@@ -143,6 +166,7 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
             Region::Cylinder { axis, radius, lo, hi, .. } => {
                 format!("cylinder along {} radius {} from {} to {}", ["x", "y", "z"][*axis], mm(*radius), mm(*lo), mm(*hi))
             }
+            Region::Point(p) => format!("exactly at {}", v3(p)),
         };
         let mix: Vec<String> = ins.mix.iter().map(|(t, f)| format!("{} {:.3}", names[*t as usize], f)).collect();
         let _ = writeln!(o, "  {:<10} {} particles in {region}, mass fractions {}", ins.name, counts[k], mix.join(", "));

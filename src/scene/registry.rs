@@ -128,7 +128,7 @@ pub static COMMANDS: &[CommandSpec] = &[
     CommandSpec {
         name: "insert",
         summary: "random non-overlapping placement of particles in a region, from the deck seed",
-        syntax: "insert NAME pack region box XLO XHI YLO YHI ZLO ZHI  template T [fraction F] [template T2 fraction F2 ...]  count N | mass M  [velocity VX VY VZ]\ninsert NAME pack region cylinder axis x|y|z center C1 C2 radius R extent LO HI  template T ...  count N | mass M",
+        syntax: "insert NAME at X Y Z template T [velocity VX VY VZ]     (one particle, exactly there)\ninsert NAME pack region box XLO XHI YLO YHI ZLO ZHI  template T [fraction F] [template T2 fraction F2 ...]  count N | mass M  [velocity VX VY VZ]\ninsert NAME pack region cylinder axis x|y|z center C1 C2 radius R extent LO HI  template T ...  count N | mass M",
         example: "insert bed pack region cylinder axis z center 0 0 radius 34 mm extent 2 mm 140 mm template pom5 mass 0.2 kg",
         defaults: "fraction 1 for a single template (fractions are mass fractions and must sum to 1); velocity 0 0 0",
         build: build_insert,
@@ -601,8 +601,9 @@ fn build_insert(b: &mut Builder, c: &Command) {
     let Some(name) = a.word("an insertion name") else {
         return;
     };
-    if a.choice("an insertion style", &["pack"]).is_none() {
-        return;
+    let Some(style) = a.choice("an insertion style", &["pack", "at"]) else { return };
+    if style.node == "at" {
+        return build_insert_at(b, c, name);
     }
     a.set_repeatable(&["template", "fraction"]);
     let mut region = None;
@@ -682,6 +683,33 @@ fn build_insert(b: &mut Builder, c: &Command) {
         mix: resolved,
         amount,
         velocity: p.velocity,
+        span: c.span,
+    });
+    b.stages.push(Stage::Insert(index));
+}
+
+/// `insert NAME at X Y Z template T [velocity VX VY VZ]`: one particle, placed exactly.
+fn build_insert_at(b: &mut Builder, c: &Command, name: Spanned<String>) {
+    let mut a = Args::new(c, &b.vars, &mut b.diags);
+    a.skip(2);
+    let Some(at) = a.vec3(Dim::LENGTH, "position") else { return };
+    let (mut template, mut velocity) = (None, Vec3::zeros());
+    while let Some(k) = a.key(&["template", "velocity"]) {
+        match k.node.as_str() {
+            "template" => template = a.word("a template name"),
+            _ => velocity = a.vec3(Dim::VELOCITY, "velocity").unwrap_or_default(),
+        }
+    }
+    a.require(&["template"]);
+    let Some(t) = template else { return };
+    let Some(id) = b.template_id(&t) else { return };
+    let index = b.inserts.len();
+    b.inserts.push(Insert {
+        name: name.node,
+        region: Region::Point(at),
+        mix: vec![(id, 1.0)],
+        amount: Amount::Count(1),
+        velocity,
         span: c.span,
     });
     b.stages.push(Stage::Insert(index));
