@@ -29,7 +29,7 @@ pub fn describe(rule: Rule) -> &'static str {
         Rule::number => "a number with an optional unit (e.g. `5 mm`)",
         Rule::literal | Rule::expr_number => "a number",
         Rule::var_ref => "a variable reference `$NAME`",
-        Rule::unit => "a unit, e.g. `mm`, `kg/m3` or `N/m`",
+        Rule::unit => "a unit (e.g. `mm` or `N/m`)",
         Rule::braced => "an expression `${...}`",
         Rule::expr_close => "`}` to close `${`",
         Rule::expr => "an expression",
@@ -74,8 +74,8 @@ pub fn syntax_error(err: &Error<Rule>, text: &str, file: FileId, base: usize) ->
     if expected.contains(&Rule::command_name) {
         expected = vec![Rule::command_name];
     }
-    // What could continue the token or line first, "end of line" as the last resort.
-    expected.sort_by_key(|r| *r == Rule::line_end);
+    // What could continue the token or line first, separators last.
+    expected.sort_by_key(|r| matches!(r, Rule::token_end | Rule::line_end));
     let mut names: Vec<&str> = Vec::new();
     for r in expected {
         let n = describe(r);
