@@ -107,6 +107,8 @@ pub enum Region {
         lo: Real,
         hi: Real,
     },
+    /// Exactly one particle with its centre here (`insert NAME at X Y Z ...`).
+    Point(Vec3),
 }
 
 /// How much an insertion places.
