@@ -1,7 +1,5 @@
 //! The sphere DEM engine: state, neighbour search, contact laws, walls, integration.
 //!
-//! PUBLIC API CONTRACT (used by `run.rs`, `scene::build` and tests; keep these signatures):
-//!
 //! ```ignore
 //! let mut eng = Engine::new(&scene, &plan);
 //! eng.insert(0)?;                 // perform scene.inserts[0]; Err(InsertShort) if not all fit
@@ -9,5 +7,230 @@
 //! eng.state.x / .v / .w / .radius / .id / .template  // SoA arrays
 //! eng.kinetic_energy(); eng.max_overlap_ratio(); eng.contact_count(); eng.counters()
 //! ```
+//!
+//! Results are bit-identical for any number of rayon threads: every pass computes each
+//! item independently (per pair slot or per particle) and sums in a fixed order.
 
-// modules are created by the engine work: state, insert, neighbor, contact, walls, integrate, step, guard, counters
+pub mod contact;
+pub mod counters;
+mod guard;
+pub mod insert;
+mod integrate;
+pub mod neighbor;
+pub mod state;
+mod step;
+pub mod walls;
+
+pub use counters::Counters;
+pub use insert::{InsertShort, place};
+pub use state::State;
+
+use crate::math::{Real, Vec3};
+use crate::scene::plan::Plan;
+use crate::scene::{Scene, TemplateId};
+use contact::PairForce;
+use neighbor::NeighborList;
+use walls::WallGeom;
+
+/// Smallest number of pair slots per rayon task.
+const PAR_PAIRS: usize = 256;
+/// Smallest number of particles per rayon task.
+const PAR_PARTICLES: usize = 512;
+
+/// A running simulation of one scene.
+pub struct Engine<'a> {
+    pub state: State,
+    scene: &'a Scene,
+    plan: &'a Plan,
+    walls: Vec<WallGeom>,
+    /// Wall-history slots per particle (all facets of all walls; at least 1).
+    n_facets: usize,
+    nl: NeighborList,
+    pair_out: Vec<PairForce>,
+    /// Tangential history per particle and wall facet: row i is `i * n_facets ..`.
+    wall_hist: Vec<Vec3>,
+    wall_touch: Vec<bool>,
+    /// Positions at the last neighbour build.
+    x_build: Vec<Vec3>,
+    need_rebuild: bool,
+    /// Forces in `state.f` belong to the current positions (false after an insertion).
+    forces_valid: bool,
+    steps: u64,
+    next_id: u64,
+    lost: u64,
+    contacts: usize,
+    max_overlap: Real,
+    counters: Counters,
+}
+
+impl<'a> Engine<'a> {
+    /// Empty state at time 0.
+    pub fn new(scene: &'a Scene, plan: &'a Plan) -> Self {
+        let mut facet0 = 0;
+        let walls = scene
+            .walls
+            .values()
+            .map(|w| {
+                let g = WallGeom::new(&w.shape, facet0);
+                facet0 += g.n_facets();
+                g
+            })
+            .collect();
+        Engine {
+            state: State::default(),
+            scene,
+            plan,
+            walls,
+            n_facets: facet0.max(1),
+            nl: NeighborList::default(),
+            pair_out: Vec::new(),
+            wall_hist: Vec::new(),
+            wall_touch: Vec::new(),
+            x_build: Vec::new(),
+            need_rebuild: true,
+            forces_valid: false,
+            steps: 0,
+            next_id: 0,
+            lost: 0,
+            contacts: 0,
+            max_overlap: 0.0,
+            counters: Counters::default(),
+        }
+    }
+
+    /// Perform `scene.inserts[index]` against the current particles. When not all fit, the
+    /// ones that did are kept and `Err(InsertShort)` says how many.
+    pub fn insert(&mut self, index: usize) -> Result<usize, InsertShort> {
+        let (placed, requested) =
+            insert::place_partial(self.scene, index, &self.state.x, &self.state.radius);
+        let v = self.scene.inserts[index].velocity;
+        for &(t, x) in &placed {
+            self.add_particle(t, x, v, Vec3::zeros());
+        }
+        if placed.len() < requested {
+            Err(InsertShort { placed: placed.len(), requested })
+        } else {
+            Ok(placed.len())
+        }
+    }
+
+    /// Add one particle; returns its id.
+    pub fn add_particle(&mut self, template: TemplateId, x: Vec3, v: Vec3, w: Vec3) -> u64 {
+        let id = self.next_id;
+        self.next_id += 1;
+        let tpl = &self.scene.templates[template as usize];
+        self.state.push(id, template, tpl, x, v, w);
+        self.wall_hist.extend(std::iter::repeat_n(Vec3::zeros(), self.n_facets));
+        self.wall_touch.push(false);
+        self.x_build.push(x);
+        self.need_rebuild = true;
+        self.forces_valid = false;
+        id
+    }
+
+    pub fn time(&self) -> Real {
+        self.steps as Real * self.plan.dt
+    }
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+    /// Particles removed because they left the domain.
+    pub fn lost(&self) -> u64 {
+        self.lost
+    }
+
+    /// Translational + rotational kinetic energy, J.
+    pub fn kinetic_energy(&self) -> Real {
+        let s = &self.state;
+        (0..s.len())
+            .map(|i| 0.5 * (s.mass[i] * s.v[i].norm_squared() + s.w[i].norm_squared() / s.inv_inertia[i]))
+            .sum()
+    }
+
+    /// Gravitational energy relative to the origin (-m g.x) plus the elastic energy
+    /// 1/2 k_n delta^2 of the current contacts, J.
+    pub fn potential_energy(&self) -> Real {
+        let s = &self.state;
+        let g = self.scene.gravity;
+        let mut e: Real = (0..s.len()).map(|i| -s.mass[i] * g.dot(&s.x[i])).sum();
+        for k in 0..self.nl.len() {
+            let (i, j) = (self.nl.pi[k] as usize, self.nl.pj[k] as usize);
+            let delta = s.radius[i] + s.radius[j] - (s.x[i] - s.x[j]).norm();
+            if let (true, Some(p)) = (delta > 0.0, self.plan.pair(s.template[i], s.template[j])) {
+                e += 0.5 * p.kn * delta * delta;
+            }
+        }
+        for i in 0..s.len() {
+            self.for_wall_contact(i, |_, p, delta| e += 0.5 * p.kn * delta * delta);
+        }
+        e
+    }
+
+    /// Largest overlap / smaller diameter at the last force evaluation.
+    pub fn max_overlap_ratio(&self) -> Real {
+        self.max_overlap
+    }
+    /// Touching particle-particle and particle-wall contacts at the last force evaluation.
+    pub fn contact_count(&self) -> usize {
+        self.contacts
+    }
+    /// Whether particle `i` (an index) touched a wall at the last force evaluation.
+    pub fn touches_wall(&self, i: usize) -> bool {
+        self.wall_touch[i]
+    }
+    pub fn counters(&self) -> &Counters {
+        &self.counters
+    }
+
+    /// Calls `f(wall index, params, overlap)` for each wall facet particle `i` overlaps.
+    fn for_wall_contact(&self, i: usize, mut f: impl FnMut(usize, &crate::scene::PairParams, Real)) {
+        let s = &self.state;
+        for (w, wall) in self.walls.iter().enumerate() {
+            let Some(p) = self.plan.wall(s.template[i], w) else { continue };
+            for k in 0..wall.n_facets() {
+                let d = wall.facet(k, s.x[i]).0;
+                if d < s.radius[i] {
+                    f(w, p, s.radius[i] - d);
+                }
+            }
+        }
+    }
+
+    /// Particle `i` with its most overlapping partner, for a guard's diagnostic.
+    fn culprit(&self, i: usize, time: Real) -> guard::Culprit {
+        let s = &self.state;
+        let mut partner: Option<(String, Real, Real)> = None;
+        let mut consider = |name: &dyn Fn() -> String, ratio: Real, tn: Real| {
+            if partner.as_ref().is_none_or(|p| ratio > p.1) {
+                partner = Some((name(), ratio, tn));
+            }
+        };
+        let own = self.nl.start[i] as usize..self.nl.start[i + 1] as usize;
+        let other = self.nl.tstart[i] as usize..self.nl.tstart[i + 1] as usize;
+        let slots = own.chain(self.nl.tpair[other].iter().map(|&k| k as usize));
+        for k in slots {
+            let (a, b) = (self.nl.pi[k] as usize, self.nl.pj[k] as usize);
+            let j = if a == i { b } else { a };
+            let delta = s.radius[i] + s.radius[j] - (s.x[i] - s.x[j]).norm();
+            if let (true, Some(p)) = (delta > 0.0, self.plan.pair(s.template[i], s.template[j])) {
+                let ratio = delta / (2.0 * s.radius[i].min(s.radius[j]));
+                consider(&|| format!("particle {}", s.id[j]), ratio, p.tn);
+            }
+        }
+        self.for_wall_contact(i, |w, p, delta| {
+            let name = self.scene.walls.get_index(w).map_or("?", |(n, _)| n.as_str());
+            consider(&|| format!("wall {name}"), delta / (2.0 * s.radius[i]), p.tn);
+        });
+        guard::Culprit { time, id: s.id[i], x: s.x[i], v: s.v[i], partner }
+    }
+}
+
+/// Minimum rayon task length for `n` items: split only when worth it and when there is
+/// more than one thread (the second value says whether it splits).
+fn min_len(n: usize, par: usize) -> (usize, bool) {
+    if n > par && rayon::current_num_threads() > 1 {
+        (par, true)
+    } else {
+        (n.max(1), false)
+    }
+}

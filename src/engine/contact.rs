@@ -1,0 +1,136 @@
+//! The contact law of paper-notes.md: linear spring-dashpot normal force with the plain
+//! (restitution-exact) dashpot, tangential spring with history and Coulomb cap, constant
+//! directional torque rolling friction. Tangential and rolling parts are compile-time
+//! branches (`TANG`, `ROLL`), chosen once per scene from the plan.
+
+use crate::math::{Real, Vec3};
+use crate::scene::PairParams;
+
+/// Force and torques of one particle-particle contact: `f` and `ti` act on i, `-f` and
+/// `tj` on j.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PairForce {
+    pub f: Vec3,
+    pub ti: Vec3,
+    pub tj: Vec3,
+}
+
+/// The law at one contact point.
+pub struct LawOut {
+    /// Total force on i (normal + tangential).
+    pub f: Vec3,
+    /// Tangential part of `f` (for the lever-arm torque).
+    pub ft: Vec3,
+    /// Rolling torque on i (the partner gets the opposite).
+    pub m_roll: Vec3,
+}
+
+/// Evaluate the law for overlap `delta > 0`, unit normal `n` (pointing towards i), relative
+/// velocity `v_rel` of i's contact point against the partner's and relative angular
+/// velocity `w_rel`. `hist` is the contact's tangential displacement xi; it advances by
+/// `v_t * hist_dt` (`hist_dt = 0` re-evaluates forces without advancing it, as LIGGGHTS's
+/// setup does). `i_red` is the reduced moment of inertia for the rolling-torque cap.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn law<const TANG: bool, const ROLL: bool>(
+    p: &PairParams,
+    delta: Real,
+    n: Vec3,
+    v_rel: Vec3,
+    w_rel: Vec3,
+    i_red: Real,
+    hist: &mut Vec3,
+    hist_dt: Real,
+    dt: Real,
+) -> LawOut {
+    let vn = v_rel.dot(&n);
+    // Plain dashpot: slightly attractive at the end of the contact, which is what makes
+    // the restitution exactly e_n; `limit_force` clamps it as LIGGGHTS's `limitForce on`.
+    let mut fn_s = p.kn * delta - p.gamma_n * vn;
+    if p.limit_force {
+        fn_s = fn_s.max(0.0);
+    }
+    let fn_abs = fn_s.abs();
+    let mut ft = Vec3::zeros();
+    if TANG {
+        // Rotate the history into the current tangent plane, keeping its magnitude (as
+        // LIGGGHTS's tangential history does), then accumulate the tangential slip.
+        let h = *hist;
+        let mut xi = h - h.dot(&n) * n;
+        let (old2, new2) = (h.norm_squared(), xi.norm_squared());
+        if new2 > 0.0 {
+            xi *= (old2 / new2).sqrt();
+        }
+        xi += (v_rel - vn * n) * hist_dt;
+        ft = -p.kt * xi;
+        let cap = p.mu * fn_abs;
+        let ft2 = ft.norm_squared();
+        if ft2 > cap * cap {
+            // Sliding: the spring stays stretched to exactly the Coulomb limit.
+            let s = cap / ft2.sqrt();
+            ft *= s;
+            xi *= s;
+        }
+        *hist = xi;
+    }
+    let mut m_roll = Vec3::zeros();
+    if ROLL {
+        let w2 = w_rel.norm_squared();
+        if w2 > 0.0 {
+            let load = if p.rolling_elastic { p.kn * delta } else { fn_abs };
+            let wn = w2.sqrt();
+            // Constant directional torque, capped so that one step cannot reverse w_rel
+            // (|dw_rel| = |M| dt / I_red <= |w_rel|): without the cap the torque flips sign
+            // every step once rolling has stopped and pumps energy into spin chatter.
+            let mag = (p.muroll * load).min(wn * i_red / dt);
+            m_roll = w_rel * (-mag / wn);
+        }
+    }
+    LawOut {
+        f: fn_s * n + ft,
+        ft,
+        m_roll,
+    }
+}
+
+/// One particle-particle contact. Returns the overlap and the force, or `None` (and a
+/// cleared history) when the spheres do not touch.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn pair<const TANG: bool, const ROLL: bool>(
+    p: &PairParams,
+    (xi, xj): (Vec3, Vec3),
+    (vi, vj): (Vec3, Vec3),
+    (wi, wj): (Vec3, Vec3),
+    (ri, rj): (Real, Real),
+    (inv_ii, inv_ij): (Real, Real),
+    hist: &mut Vec3,
+    hist_dt: Real,
+    dt: Real,
+) -> Option<(Real, PairForce)> {
+    let d = xi - xj;
+    let dist2 = d.norm_squared();
+    let rs = ri + rj;
+    if dist2 >= rs * rs {
+        *hist = Vec3::zeros();
+        return None;
+    }
+    let dist = dist2.sqrt();
+    let n = d / dist;
+    let delta = rs - dist;
+    // Lever arms from each centre to the contact point, the middle of the overlap
+    // (r - delta/2 along the normal), as LIGGGHTS does.
+    let (ci, cj) = (ri - 0.5 * delta, rj - 0.5 * delta);
+    let v_rel = vi - vj - (ci * wi + cj * wj).cross(&n);
+    let i_red = 1.0 / (inv_ii + inv_ij);
+    let o = law::<TANG, ROLL>(p, delta, n, v_rel, wi - wj, i_red, hist, hist_dt, dt);
+    let nxft = n.cross(&o.ft);
+    Some((
+        delta,
+        PairForce {
+            f: o.f,
+            ti: -ci * nxft + o.m_roll,
+            tj: -cj * nxft - o.m_roll,
+        },
+    ))
+}

@@ -1,0 +1,145 @@
+//! Insertion: random sequential placement of a template mix in a region, without overlap
+//! with each other or with existing particles (hashed grid, no O(N^2)).
+
+use crate::math::{Real, Vec3};
+use crate::scene::{Amount, Region, Scene, TemplateId};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::collections::HashMap;
+
+/// Consecutive failed attempts after which a particle is given up.
+const ATTEMPTS: usize = 1000;
+
+/// Not all requested particles fit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct InsertShort {
+    pub placed: usize,
+    pub requested: usize,
+}
+
+/// Place the particles of `scene.inserts[index]` against existing particles (centres and
+/// radii). All or `InsertShort`.
+pub fn place(
+    scene: &Scene,
+    index: usize,
+    existing_x: &[Vec3],
+    existing_r: &[Real],
+) -> Result<Vec<(TemplateId, Vec3)>, InsertShort> {
+    let (placed, requested) = place_partial(scene, index, existing_x, existing_r);
+    if placed.len() < requested {
+        Err(InsertShort { placed: placed.len(), requested })
+    } else {
+        Ok(placed)
+    }
+}
+
+/// Number of particles per mix entry: by mass share, or a count split by number fraction
+/// f_i / m_i with largest remainders (ties to the earlier entry).
+fn counts(scene: &Scene, index: usize) -> Vec<usize> {
+    let ins = &scene.inserts[index];
+    let mass = |t: TemplateId| scene.templates[t as usize].mass;
+    match ins.amount {
+        Amount::Mass(m) => ins.mix.iter().map(|&(t, f)| (f * m / mass(t)).round() as usize).collect(),
+        Amount::Count(n) => {
+            let w: Vec<Real> = ins.mix.iter().map(|&(t, f)| f / mass(t)).collect();
+            let sum: Real = w.iter().sum();
+            let exact: Vec<Real> = w.iter().map(|w| n as Real * w / sum).collect();
+            let mut c: Vec<usize> = exact.iter().map(|e| e.floor() as usize).collect();
+            let mut order: Vec<usize> = (0..c.len()).collect();
+            order.sort_by(|&a, &b| (exact[b] - c[b] as Real).total_cmp(&(exact[a] - c[a] as Real)));
+            let short = n - c.iter().sum::<usize>();
+            for &k in order.iter().cycle().take(short) {
+                c[k] += 1;
+            }
+            c
+        }
+    }
+}
+
+/// Uniform random centre for a sphere of radius `r` wholly inside the region, if it fits.
+fn sample(region: &Region, r: Real, rng: &mut ChaCha8Rng) -> Option<Vec3> {
+    let mut uni = |lo: Real, hi: Real| (lo <= hi).then(|| lo + (hi - lo) * rng.random::<Real>());
+    match *region {
+        Region::Box(b) => Some(Vec3::new(
+            uni(b.lo.x + r, b.hi.x - r)?,
+            uni(b.lo.y + r, b.hi.y - r)?,
+            uni(b.lo.z + r, b.hi.z - r)?,
+        )),
+        Region::Cylinder { axis, center, radius, lo, hi } => {
+            let s = uni(lo + r, hi - r)?;
+            let rr = radius - r;
+            if rr < 0.0 {
+                return None;
+            }
+            let rho = rr * uni(0.0, 1.0)?.sqrt();
+            let phi = uni(0.0, std::f64::consts::TAU)?;
+            let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
+            let mut x = center;
+            x[axis] = s;
+            x[a] += rho * phi.cos();
+            x[b] += rho * phi.sin();
+            Some(x)
+        }
+    }
+}
+
+/// Everything that fit, and the number requested.
+pub(crate) fn place_partial(
+    scene: &Scene,
+    index: usize,
+    existing_x: &[Vec3],
+    existing_r: &[Real],
+) -> (Vec<(TemplateId, Vec3)>, usize) {
+    let ins = &scene.inserts[index];
+    let mut rng = ChaCha8Rng::seed_from_u64(
+        scene.seed ^ (index as u64 + 1).wrapping_mul(0x9E3779B97F4A7C15),
+    );
+    let mut order: Vec<TemplateId> = Vec::new();
+    for (&(t, _), c) in ins.mix.iter().zip(counts(scene, index)) {
+        order.extend(std::iter::repeat_n(t, c));
+    }
+    // Fisher-Yates, so that sizes are mixed through the region.
+    for i in (1..order.len()).rev() {
+        order.swap(i, rng.random_range(0..=i));
+    }
+    let requested = order.len();
+    let radius = |t: TemplateId| scene.templates[t as usize].radius;
+    let r_new = ins.mix.iter().map(|&(t, _)| radius(t)).fold(0.0, Real::max);
+    let r_all = existing_r.iter().copied().fold(r_new, Real::max);
+    // Any overlapping pair is closer than r_new + r_all: a 27-cell neighbourhood suffices.
+    let cell = (r_new + r_all).max(Real::MIN_POSITIVE);
+    let key = |x: Vec3| [0, 1, 2].map(|a| (x[a] / cell).floor() as i64);
+    let mut grid: HashMap<[i64; 3], Vec<(Vec3, Real)>> = HashMap::new();
+    for (&x, &r) in existing_x.iter().zip(existing_r) {
+        grid.entry(key(x)).or_default().push((x, r));
+    }
+    let mut placed = Vec::with_capacity(requested);
+    'particles: for &t in &order {
+        let r = radius(t);
+        for _ in 0..ATTEMPTS {
+            let Some(x) = sample(&ins.region, r, &mut rng) else { break 'particles };
+            let k = key(x);
+            let mut free = true;
+            'search: for dz in -1..=1 {
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        let Some(cell) = grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) else {
+                            continue;
+                        };
+                        if cell.iter().any(|&(y, ry)| (x - y).norm_squared() < (r + ry) * (r + ry)) {
+                            free = false;
+                            break 'search;
+                        }
+                    }
+                }
+            }
+            if free {
+                grid.entry(k).or_default().push((x, r));
+                placed.push((t, x));
+                continue 'particles;
+            }
+        }
+        break;
+    }
+    (placed, requested)
+}

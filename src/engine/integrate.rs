@@ -1,0 +1,51 @@
+//! Velocity Verlet for spheres (LIGGGHTS `nve/sphere`): half kick, drift, half kick of the
+//! angular velocity; the second half kick after the forces. Guards are folded in.
+
+use super::state::State;
+use crate::math::{Real, Vec3};
+use crate::scene::Aabb;
+use rayon::prelude::*;
+
+/// First half: v += dt/2 f/m; x += dt v; w += dt/2 T/I. Returns the largest squared
+/// displacement since the last neighbour build and the number of particles now outside
+/// the domain.
+pub fn initial(st: &mut State, x_build: &[Vec3], domain: &Aabb, dt: Real, min_len: usize) -> (Real, usize) {
+    let h = 0.5 * dt;
+    let State { x, v, w, f, torque, inv_mass, inv_inertia, .. } = st;
+    let (f, torque, inv_mass, inv_inertia) = (&*f, &*torque, &*inv_mass, &*inv_inertia);
+    (x.par_iter_mut(), v.par_iter_mut(), w.par_iter_mut())
+        .into_par_iter()
+        .enumerate()
+        .with_min_len(min_len)
+        .map(|(i, (x, v, w))| {
+            *v += f[i] * (h * inv_mass[i]);
+            *x += *v * dt;
+            *w += torque[i] * (h * inv_inertia[i]);
+            let out = (0..3).any(|a| x[a] < domain.lo[a] || x[a] > domain.hi[a]);
+            ((*x - x_build[i]).norm_squared(), out as usize)
+        })
+        .reduce(|| (0.0, 0), |a, b| (a.0.max(b.0), a.1 + b.1))
+}
+
+/// Second half: v += dt/2 f/m; w += dt/2 T/I. Returns the first particle whose position or
+/// velocity is not finite or whose speed exceeds `max_speed`.
+pub fn final_(st: &mut State, dt: Real, max_speed: Real, min_len: usize) -> Option<usize> {
+    let h = 0.5 * dt;
+    let State { x, v, w, f, torque, inv_mass, inv_inertia, .. } = st;
+    let (x, f, torque, inv_mass, inv_inertia) = (&*x, &*f, &*torque, &*inv_mass, &*inv_inertia);
+    let limit2 = max_speed * max_speed;
+    (v.par_iter_mut(), w.par_iter_mut())
+        .into_par_iter()
+        .enumerate()
+        .with_min_len(min_len)
+        .filter_map(|(i, (v, w))| {
+            *v += f[i] * (h * inv_mass[i]);
+            *w += torque[i] * (h * inv_inertia[i]);
+            // `<=` is false for NaN, so a NaN velocity fails too.
+            let ok = x[i].iter().all(|c| c.is_finite())
+                && v.norm_squared() <= limit2
+                && w.norm_squared().is_finite();
+            (!ok).then_some(i)
+        })
+        .min()
+}

@@ -1,0 +1,231 @@
+//! Neighbour search: a uniform cell grid over the particles' bounding box, Verlet half
+//! lists (each pair once, j > i, sorted by j) with a skin, the transposed index used for
+//! deterministic per-particle accumulation, and tangential history carried across builds.
+
+use crate::math::{Real, Vec3};
+use crate::scene::plan::Plan;
+use crate::scene::TemplateId;
+use rayon::prelude::*;
+
+/// Particles per parallel block of the list build.
+const BLOCK: usize = 256;
+
+/// Half neighbour lists in compressed rows, one slot per pair.
+#[derive(Default)]
+pub struct NeighborList {
+    /// Pairs of particle i are slots `start[i]..start[i + 1]`.
+    pub start: Vec<u32>,
+    pub pi: Vec<u32>,
+    pub pj: Vec<u32>,
+    /// Tangential displacement xi of each pair slot.
+    pub hist: Vec<Vec3>,
+    /// Slots where particle j is the second partner: `tpair[tstart[j]..tstart[j + 1]]`,
+    /// in increasing slot order.
+    pub tstart: Vec<u32>,
+    pub tpair: Vec<u32>,
+    cell_start: Vec<u32>,
+    in_cell: Vec<u32>,
+    cell_of: Vec<u32>,
+}
+
+struct Grid {
+    lo: Vec3,
+    inv: Real,
+    dims: [usize; 3],
+}
+
+impl Grid {
+    fn coords(&self, x: Vec3) -> [usize; 3] {
+        let mut c = [0; 3];
+        for a in 0..3 {
+            // `as usize` saturates (negative, NaN -> 0), so this never panics.
+            c[a] = (((x[a] - self.lo[a]) * self.inv) as usize).min(self.dims[a] - 1);
+        }
+        c
+    }
+    fn index(&self, c: [usize; 3]) -> usize {
+        (c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]
+    }
+}
+
+impl NeighborList {
+    pub fn len(&self) -> usize {
+        self.pj.len()
+    }
+
+    /// Rebuild from positions. The old lists' history is carried over: `remap` maps old
+    /// particle indices to new ones (`u32::MAX` = removed) when particles were removed;
+    /// `None` means old indices are unchanged (particles may have been appended).
+    pub fn rebuild(
+        &mut self,
+        x: &[Vec3],
+        r: &[Real],
+        t: &[TemplateId],
+        plan: &Plan,
+        skin: Real,
+        remap: Option<&[u32]>,
+    ) {
+        let n = x.len();
+        let grid = self.bin(x, r, skin);
+        let grid = &grid;
+        let (cell_start, in_cell) = (&self.cell_start, &self.in_cell);
+        let cell_of = &self.cell_of;
+        // Candidate pairs per block of particles, each particle's partners sorted by j.
+        let block = |b: usize| {
+            let mut counts = Vec::with_capacity(BLOCK);
+            let mut js = Vec::new();
+            for i in b * BLOCK..((b + 1) * BLOCK).min(n) {
+                let s = js.len();
+                let c = cell_of[i] as usize;
+                let cx = c % grid.dims[0];
+                let cy = (c / grid.dims[0]) % grid.dims[1];
+                let cz = c / (grid.dims[0] * grid.dims[1]);
+                for z in cz.saturating_sub(1)..(cz + 2).min(grid.dims[2]) {
+                    for y in cy.saturating_sub(1)..(cy + 2).min(grid.dims[1]) {
+                        for xx in cx.saturating_sub(1)..(cx + 2).min(grid.dims[0]) {
+                            let cell = grid.index([xx, y, z]);
+                            let range = cell_start[cell] as usize..cell_start[cell + 1] as usize;
+                            for &j in &in_cell[range] {
+                                let j = j as usize;
+                                if j <= i || plan.pair(t[i], t[j]).is_none() {
+                                    continue;
+                                }
+                                let cut = r[i] + r[j] + skin;
+                                if (x[i] - x[j]).norm_squared() < cut * cut {
+                                    js.push(j as u32);
+                                }
+                            }
+                        }
+                    }
+                }
+                js[s..].sort_unstable();
+                counts.push((js.len() - s) as u32);
+            }
+            (counts, js)
+        };
+        let nblocks = n.div_ceil(BLOCK);
+        let blocks: Vec<(Vec<u32>, Vec<u32>)> = if nblocks > 1 && rayon::current_num_threads() > 1 {
+            (0..nblocks).into_par_iter().map(block).collect()
+        } else {
+            (0..nblocks).map(block).collect()
+        };
+
+        let total: usize = blocks.iter().map(|b| b.1.len()).sum();
+        let mut start = Vec::with_capacity(n + 1);
+        let mut pi = Vec::with_capacity(total);
+        let mut pj = Vec::with_capacity(total);
+        start.push(0u32);
+        let mut i = 0u32;
+        for (counts, js) in &blocks {
+            for &c in counts {
+                pi.extend(std::iter::repeat_n(i, c as usize));
+                start.push(start.last().unwrap() + c);
+                i += 1;
+            }
+            pj.extend_from_slice(js);
+        }
+        let mut hist = vec![Vec3::zeros(); total];
+        self.carry_history(&start, &pj, &mut hist, remap);
+        self.start = start;
+        self.pi = pi;
+        self.pj = pj;
+        self.hist = hist;
+        self.transpose(n);
+    }
+
+    /// Counting sort of the particles into cells of size >= 2 r_max + skin.
+    fn bin(&mut self, x: &[Vec3], r: &[Real], skin: Real) -> Grid {
+        let n = x.len();
+        let (mut lo, mut hi) = (Vec3::repeat(Real::INFINITY), Vec3::repeat(Real::NEG_INFINITY));
+        for p in x {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+        if n == 0 {
+            lo = Vec3::zeros();
+            hi = Vec3::zeros();
+        }
+        let rmax = r.iter().copied().fold(0.0, Real::max);
+        let mut cell = (2.0 * rmax + skin).max(Real::MIN_POSITIVE);
+        let ext = hi - lo;
+        // Sparse scenes (a few particles spread wide) would need huge grids: grow the cells
+        // until there are at most a few per particle.
+        let dims = loop {
+            let d = [0, 1, 2].map(|a| ((ext[a] / cell) as usize).clamp(1, 1 << 20));
+            if d[0] * d[1] * d[2] <= 4 * n + 64 {
+                break d;
+            }
+            cell *= 1.5;
+        };
+        // Cells at least `cell` wide: the last cell absorbs the remainder.
+        let grid = Grid { lo, inv: 1.0 / cell, dims };
+        let ncell = dims[0] * dims[1] * dims[2];
+        self.cell_of.clear();
+        self.cell_of.extend(x.iter().map(|&p| grid.index(grid.coords(p)) as u32));
+        self.cell_start.clear();
+        self.cell_start.resize(ncell + 1, 0);
+        for &c in &self.cell_of {
+            self.cell_start[c as usize + 1] += 1;
+        }
+        for c in 0..ncell {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        self.in_cell.clear();
+        self.in_cell.resize(n, 0);
+        let mut fill: Vec<u32> = self.cell_start[..ncell].to_vec();
+        for (i, &c) in self.cell_of.iter().enumerate() {
+            self.in_cell[fill[c as usize] as usize] = i as u32;
+            fill[c as usize] += 1;
+        }
+        grid
+    }
+
+    /// Copy each surviving pair's history from the old lists: both are sorted by j per
+    /// particle (removal preserves order), so a merge walk finds the matches.
+    fn carry_history(&self, start: &[u32], pj: &[u32], hist: &mut [Vec3], remap: Option<&[u32]>) {
+        let old_n = self.start.len().saturating_sub(1);
+        let map = |i: u32| remap.map_or(i, |m| m[i as usize]);
+        for io in 0..old_n {
+            let inew = map(io as u32);
+            if inew == u32::MAX {
+                continue;
+            }
+            let inew = inew as usize;
+            let (mut k, kend) = (start[inew] as usize, start[inew + 1] as usize);
+            for ko in self.start[io] as usize..self.start[io + 1] as usize {
+                let h = self.hist[ko];
+                let j = map(self.pj[ko]);
+                if j == u32::MAX || h == Vec3::zeros() {
+                    continue;
+                }
+                while k < kend && pj[k] < j {
+                    k += 1;
+                }
+                if k == kend {
+                    break;
+                }
+                if pj[k] == j {
+                    hist[k] = h;
+                }
+            }
+        }
+    }
+
+    fn transpose(&mut self, n: usize) {
+        self.tstart.clear();
+        self.tstart.resize(n + 1, 0);
+        for &j in &self.pj {
+            self.tstart[j as usize + 1] += 1;
+        }
+        for j in 0..n {
+            self.tstart[j + 1] += self.tstart[j];
+        }
+        self.tpair.clear();
+        self.tpair.resize(self.pj.len(), 0);
+        let mut fill: Vec<u32> = self.tstart[..n].to_vec();
+        for (k, &j) in self.pj.iter().enumerate() {
+            self.tpair[fill[j as usize] as usize] = k as u32;
+            fill[j as usize] += 1;
+        }
+    }
+}

@@ -1,0 +1,78 @@
+//! Particle state as structure of arrays, indexed by particle (not by id).
+
+use crate::math::{Real, Vec3};
+use crate::scene::{TemplateId, Template};
+
+/// Per-particle arrays; all have the same length.
+#[derive(Clone, Debug, Default)]
+pub struct State {
+    pub id: Vec<u64>,
+    pub template: Vec<TemplateId>,
+    pub radius: Vec<Real>,
+    pub x: Vec<Vec3>,
+    pub v: Vec<Vec3>,
+    pub w: Vec<Vec3>,
+    pub f: Vec<Vec3>,
+    pub torque: Vec<Vec3>,
+    pub mass: Vec<Real>,
+    pub inv_mass: Vec<Real>,
+    pub inv_inertia: Vec<Real>,
+}
+
+impl State {
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    pub(crate) fn push(&mut self, id: u64, t: TemplateId, tpl: &Template, x: Vec3, v: Vec3, w: Vec3) {
+        self.id.push(id);
+        self.template.push(t);
+        self.radius.push(tpl.radius);
+        self.x.push(x);
+        self.v.push(v);
+        self.w.push(w);
+        self.f.push(Vec3::zeros());
+        self.torque.push(Vec3::zeros());
+        self.mass.push(tpl.mass);
+        self.inv_mass.push(1.0 / tpl.mass);
+        self.inv_inertia.push(1.0 / tpl.inertia);
+    }
+
+    /// Keep the particles with `keep[i]`, preserving order (so sorted neighbour lists stay
+    /// sorted after remapping). Returns the old -> new index map (`u32::MAX` = removed).
+    pub(crate) fn retain(&mut self, keep: &[bool]) -> Vec<u32> {
+        let mut map = vec![u32::MAX; keep.len()];
+        let mut n = 0;
+        for (i, &k) in keep.iter().enumerate() {
+            if k {
+                map[i] = n as u32;
+                n += 1;
+            }
+        }
+        fn compact<T: Copy>(a: &mut Vec<T>, keep: &[bool]) {
+            let mut n = 0;
+            for i in 0..a.len() {
+                if keep[i] {
+                    a[n] = a[i];
+                    n += 1;
+                }
+            }
+            a.truncate(n);
+        }
+        compact(&mut self.id, keep);
+        compact(&mut self.template, keep);
+        compact(&mut self.radius, keep);
+        compact(&mut self.x, keep);
+        compact(&mut self.v, keep);
+        compact(&mut self.w, keep);
+        compact(&mut self.f, keep);
+        compact(&mut self.torque, keep);
+        compact(&mut self.mass, keep);
+        compact(&mut self.inv_mass, keep);
+        compact(&mut self.inv_inertia, keep);
+        map
+    }
+}

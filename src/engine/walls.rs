@@ -1,0 +1,106 @@
+//! Wall geometry (plane, finite cylinder, closed box) as facets with a signed distance and
+//! a normal towards the particle side, and the particle-wall contact.
+
+use super::contact::law;
+use crate::math::{Real, Vec3};
+use crate::scene::{PairParams, Side, WallShape};
+
+/// A wall prepared for the engine: unit normals, and the first slot of its facets in the
+/// per-particle wall-history row.
+#[derive(Clone, Debug)]
+pub struct WallGeom {
+    shape: Geom,
+    pub facet0: usize,
+}
+
+#[derive(Clone, Debug)]
+enum Geom {
+    Plane { p: Vec3, n: Vec3 },
+    Cyl { axis: usize, c: Vec3, r: Real, lo: Real, hi: Real, inside: bool },
+    Box { lo: Vec3, hi: Vec3 },
+}
+
+impl WallGeom {
+    pub fn new(shape: &WallShape, facet0: usize) -> Self {
+        let shape = match *shape {
+            WallShape::Plane { point, normal } => Geom::Plane { p: point, n: normal.normalize() },
+            WallShape::Cylinder { axis, center, radius, lo, hi, side } => {
+                let mut c = center;
+                c[axis] = 0.0;
+                Geom::Cyl { axis, c, r: radius, lo, hi, inside: side == Side::Inside }
+            }
+            WallShape::Box(b) => Geom::Box { lo: b.lo, hi: b.hi },
+        };
+        WallGeom { shape, facet0 }
+    }
+
+    pub fn n_facets(&self) -> usize {
+        match self.shape {
+            Geom::Box { .. } => 6,
+            _ => 1,
+        }
+    }
+
+    /// Signed distance from the centre `x` to facet `k` and the unit normal pointing from
+    /// the wall to the particle side; `INFINITY` where the facet cannot be touched.
+    #[inline(always)]
+    pub fn facet(&self, k: usize, x: Vec3) -> (Real, Vec3) {
+        match self.shape {
+            Geom::Plane { p, n } => ((x - p).dot(&n), n),
+            Geom::Cyl { axis, c, r, lo, hi, inside } => {
+                if x[axis] < lo || x[axis] > hi {
+                    return (Real::INFINITY, Vec3::zeros());
+                }
+                let mut rho = x - c;
+                rho[axis] = 0.0;
+                let d = rho.norm();
+                if d == 0.0 {
+                    // On the axis: no defined normal; only an absurdly large sphere inside
+                    // a thinner cylinder could touch here.
+                    return (Real::INFINITY, Vec3::zeros());
+                }
+                let u = rho / d;
+                if inside { (r - d, -u) } else { (d - r, u) }
+            }
+            Geom::Box { lo, hi } => {
+                let a = k / 2;
+                let mut n = Vec3::zeros();
+                if k % 2 == 0 {
+                    n[a] = 1.0;
+                    (x[a] - lo[a], n)
+                } else {
+                    n[a] = -1.0;
+                    (hi[a] - x[a], n)
+                }
+            }
+        }
+    }
+
+    /// Velocity of the wall surface at `point`. Walls are static for now; wall motion will
+    /// return its velocity here, and it enters the contact's relative velocity.
+    #[inline(always)]
+    pub fn velocity_at(&self, _point: Vec3) -> Vec3 {
+        Vec3::zeros()
+    }
+}
+
+/// One particle against one wall facet at signed distance `d < r` with normal `n`.
+/// Returns the force and torque on the particle. The lever arm runs from the centre to the
+/// wall surface point (length r - delta).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn wall_contact<const TANG: bool, const ROLL: bool>(
+    p: &PairParams,
+    wall: &WallGeom,
+    (d, n): (Real, Vec3),
+    (x, v, w, r, inv_i): (Vec3, Vec3, Vec3, Real, Real),
+    hist: &mut Vec3,
+    hist_dt: Real,
+    dt: Real,
+) -> (Vec3, Vec3) {
+    let delta = r - d;
+    let point = x - d * n;
+    let v_rel = v - d * w.cross(&n) - wall.velocity_at(point);
+    let o = law::<TANG, ROLL>(p, delta, n, v_rel, w, 1.0 / inv_i, hist, hist_dt, dt);
+    (o.f, -d * n.cross(&o.ft) + o.m_roll)
+}
