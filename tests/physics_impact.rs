@@ -1,0 +1,131 @@
+//! Normal contact law: restitution, contact duration and peak overlap of single impacts
+//! against the closed-form linear spring-dashpot solution (paper-notes.md).
+
+mod common;
+use common::*;
+use demdeck::engine::Engine;
+use demdeck::math::{Real, vec3};
+
+struct Impact {
+    ratio: Real,
+    duration: Real,
+    max_overlap: Real,
+    tn: Real,
+}
+
+/// A sphere of radius `r` hits the plane z = 0 at `v0` without gravity; crossing times of
+/// z = r are interpolated linearly between steps.
+fn impact(en: Real, kn: Real, r: Real, v0: Real, fraction: Real) -> Impact {
+    let mut b = SceneBuilder::new();
+    let pom = b.material("pom", POM_DENSITY);
+    let steel = b.material("steel", 7850.0);
+    b.contact(pom, steel, law(kn, en, 0.0, 0.0));
+    let t = b.sphere("s", r, pom);
+    b.wall("floor", floor(), steel);
+    let (scene, plan) = b.build(fraction);
+    let tn = plan.wall(t, 0).unwrap().tn;
+    let dt = plan.dt;
+    let mut e = Engine::new(&scene, &plan);
+    e.add_particle(t, vec3(0.0, 0.0, r + 3.3 * v0 * dt), vec3(0.0, 0.0, -v0), vec3(0.0, 0.0, 0.0));
+    let (mut t_in, mut t_out, mut max_overlap) = (None, None, 0.0f64);
+    let mut z_prev = e.state.x[0].z;
+    while t_out.is_none() {
+        e.step().unwrap();
+        let z = e.state.x[0].z;
+        max_overlap = max_overlap.max(r - z);
+        let cross = || e.time() - dt + dt * (z_prev - r) / (z_prev - z);
+        if t_in.is_none() && z < r {
+            t_in = Some(cross());
+        } else if t_in.is_some() && z >= r {
+            t_out = Some(cross());
+        }
+        z_prev = z;
+        assert!(e.time() < 100.0 * tn, "no rebound after 100 t_n");
+    }
+    e.step().unwrap();
+    Impact { ratio: e.state.v[0].z / v0, duration: t_out.unwrap() - t_in.unwrap(), max_overlap, tn }
+}
+
+#[test]
+fn restitution_and_duration_of_a_wall_impact_match_e_n_and_t_n() {
+    for en in [0.3, 0.6, 0.9] {
+        let m = impact(en, 1e5, 2.5e-3, 1.0, 1.0 / 200.0);
+        println!(
+            "e_n {en}: rebound/impact {:.5} (expected {en}, {:.3} %), duration {:.5e} s (t_n {:.5e} s, {:.3} %)",
+            m.ratio,
+            100.0 * rel(m.ratio, en),
+            m.duration,
+            m.tn,
+            100.0 * rel(m.duration, m.tn)
+        );
+        assert!(rel(m.ratio, en) < 5e-3, "e_n {en}: measured {}", m.ratio);
+        assert!(rel(m.duration, m.tn) < 2e-2, "e_n {en}: duration {} s vs t_n {} s", m.duration, m.tn);
+    }
+}
+
+#[test]
+fn paper_reference_impact_of_a_5_mm_pom_sphere() {
+    let m = impact(0.8, 1e5, 2.5e-3, 0.99045, 1.0 / 200.0);
+    println!(
+        "5 mm POM, e_n 0.80, k_n 1e5 N/m, 0.99045 m/s: t_n {:.5e} s (paper 9.6353e-5 s), measured \
+         duration {:.5e} s, max overlap {:.5e} m (paper 2.7239e-5 m), rebound ratio {:.5}",
+        m.tn, m.duration, m.max_overlap, m.ratio
+    );
+    assert!(rel(m.duration, 9.6353e-5) < 1e-2, "duration {} s", m.duration);
+    assert!(rel(m.max_overlap, 2.7239e-5) < 1e-2, "max overlap {} m", m.max_overlap);
+    assert!(rel(m.ratio, 0.8) < 5e-3, "rebound ratio {}", m.ratio);
+}
+
+#[test]
+fn head_on_collision_of_unequal_spheres_conserves_momentum_and_reproduces_e_n() {
+    let en = 0.6;
+    let mut b = SceneBuilder::new();
+    let pom = b.material("pom", POM_DENSITY);
+    b.contact(pom, pom, law(1e5, en, 0.0, 0.0));
+    let small = b.sphere("d5", 2.5e-3, pom);
+    let big = b.sphere("d10", 5e-3, pom);
+    let (scene, plan) = b.build(1.0 / 200.0);
+    let mut e = Engine::new(&scene, &plan);
+    let (va, vb) = (1.0, -0.4);
+    e.add_particle(small, vec3(-2.6e-3, 0.0, 0.0), vec3(va, 0.0, 0.0), vec3(0.0, 0.0, 0.0));
+    e.add_particle(big, vec3(5.1e-3, 0.0, 0.0), vec3(vb, 0.0, 0.0), vec3(0.0, 0.0, 0.0));
+    let momentum = |e: &Engine| e.state.mass[0] * e.state.v[0].x + e.state.mass[1] * e.state.v[1].x;
+    let p0 = momentum(&e);
+    let mut worst: Real = 0.0;
+    let mut touched = false;
+    loop {
+        e.step().unwrap();
+        worst = worst.max(rel(momentum(&e), p0));
+        touched |= e.contact_count() > 0;
+        if touched && e.contact_count() == 0 {
+            break;
+        }
+        assert!(e.steps() < 100_000);
+    }
+    let ratio = -(e.state.v[1].x - e.state.v[0].x) / (vb - va);
+    println!(
+        "momentum drift {worst:.3e} (limit 1e-12), restitution {ratio:.5} (expected {en}, {:.3} %)",
+        100.0 * rel(ratio, en)
+    );
+    assert!(worst < 1e-12);
+    assert!(rel(ratio, en) < 5e-3);
+}
+
+#[test]
+fn too_large_a_time_step_stops_with_a_diagnostic_naming_it() {
+    let mut b = SceneBuilder::new();
+    let pom = b.material("pom", POM_DENSITY);
+    let steel = b.material("steel", 7850.0);
+    b.contact(pom, steel, law(1e5, 0.9, 0.0, 0.0));
+    let t = b.sphere("s", 2.5e-3, pom);
+    b.wall("floor", floor(), steel);
+    let (scene, plan) = b.build(1.2);
+    let mut e = Engine::new(&scene, &plan);
+    // 5 m/s moves 0.55 mm (11 % of the diameter) per step: deep into the wall at once.
+    e.add_particle(t, vec3(0.0, 0.0, 2.55e-3), vec3(0.0, 0.0, -5.0), vec3(0.0, 0.0, 0.0));
+    let err = (0..1000).find_map(|_| e.step().err()).expect("the guard must stop this run");
+    let text = format!("{} / {}", err.message, err.help.clone().unwrap_or_default());
+    println!("{text}");
+    assert!(text.contains("particle 0") && text.contains("wall floor"), "{text}");
+    assert!(text.contains("t_n") && text.contains("timestep auto"), "{text}");
+}
