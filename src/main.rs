@@ -14,7 +14,12 @@ const EXIT_BAD_DECK: u8 = 2;
 const EXIT_UNSTABLE: u8 = 3;
 
 #[derive(Parser)]
-#[command(name = "demdeck", version, about = "Discrete Element Method simulations of granular materials, driven by .deck files", disable_help_subcommand = true)]
+#[command(
+    name = "demdeck",
+    version,
+    about = "Discrete Element Method simulations of granular materials, driven by .deck files",
+    disable_help_subcommand = true
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -68,7 +73,13 @@ fn main() -> ExitCode {
             print!("{}", check::report(&built.scene, &plan, &counts));
             ExitCode::SUCCESS
         }
-        Command::Run { deck, out, threads, set, quiet } => {
+        Command::Run {
+            deck,
+            out,
+            threads,
+            set,
+            quiet,
+        } => {
             let out = out.unwrap_or_else(|| default_out(&deck));
             let (sources, built) = scene::load(&deck, &set);
             let built = match built {
@@ -83,7 +94,11 @@ fn main() -> ExitCode {
             } else {
                 Progress::Log
             };
-            let opts = RunOptions { out_dir: out.clone(), threads: threads.max(1), progress };
+            let opts = RunOptions {
+                out_dir: out.clone(),
+                threads: threads.max(1),
+                progress,
+            };
             match run::execute(&built.scene, &opts) {
                 Ok(summary) => {
                     let path = out.join("summary.json");
@@ -122,7 +137,10 @@ fn main() -> ExitCode {
 }
 
 fn default_out(deck: &Path) -> PathBuf {
-    let stem = deck.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "deck".into());
+    let stem = deck
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "deck".into());
     Path::new("out").join(stem)
 }
 

@@ -71,9 +71,11 @@ pub fn probe_outputs(scene: &Scene, out_dir: &Path) -> Diagnostics {
 
 /// Run a validated scene to the end; writes dumps and `summary.json` into `opts.out_dir`.
 pub fn execute(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
-    std::fs::create_dir_all(&opts.out_dir)
-        .map_err(|e| {
-        RunError::Output(OutputError::Create { path: opts.out_dir.clone(), reason: e.to_string() })
+    std::fs::create_dir_all(&opts.out_dir).map_err(|e| {
+        RunError::Output(OutputError::Create {
+            path: opts.out_dir.clone(),
+            reason: e.to_string(),
+        })
     })?;
     let probe = probe_outputs(scene, &opts.out_dir);
     if probe.has_errors() {
@@ -128,7 +130,11 @@ impl Rebound {
             (false, true) => self.in_contact = true,
             (true, false) => {
                 let v_in = self.before.unwrap_or(v);
-                let n = if gravity.norm() > 0.0 { gravity.normalize() } else { v_in.normalize() };
+                let n = if gravity.norm() > 0.0 {
+                    gravity.normalize()
+                } else {
+                    v_in.normalize()
+                };
                 let (a, b) = (v_in.dot(&n).abs(), v.dot(&n).abs());
                 self.ratio = (a > 0.0).then(|| b / a);
             }
@@ -175,13 +181,27 @@ impl<'a> Driver<'a> {
             ("max_overlap_ratio", MeasureKind::MaxOverlap),
             ("contacts", MeasureKind::Contacts),
         ] {
-            measures.insert(name.to_string(), (kind, Schedule::new(BUILTIN_EVERY), MeasureSummary::new(unit(kind))));
+            measures.insert(
+                name.to_string(),
+                (
+                    kind,
+                    Schedule::new(BUILTIN_EVERY),
+                    MeasureSummary::new(unit(kind)),
+                ),
+            );
         }
         for m in &scene.measures {
             if m.kind == MeasureKind::Rebound {
                 rebound.push((m.name.clone(), Rebound::default()));
             } else {
-                measures.insert(m.name.clone(), (m.kind, Schedule::new(m.every), MeasureSummary::new(unit(m.kind))));
+                measures.insert(
+                    m.name.clone(),
+                    (
+                        m.kind,
+                        Schedule::new(m.every),
+                        MeasureSummary::new(unit(m.kind)),
+                    ),
+                );
             }
         }
         let planned = scene
@@ -234,14 +254,29 @@ impl<'a> Driver<'a> {
                             .into(),
                         )
                     })?;
-                    self.stages.push(StageSummary { kind: "insert", start_s: start, end_s: start, rest_reached: None, placed: Some(placed) });
+                    self.stages.push(StageSummary {
+                        kind: "insert",
+                        start_s: start,
+                        end_s: start,
+                        rest_reached: None,
+                        placed: Some(placed),
+                    });
                 }
                 Stage::Run { duration, .. } => {
                     self.integrate(start + duration, None)?;
-                    self.stages.push(StageSummary { kind: "run", start_s: start, end_s: self.eng.time(), rest_reached: None, placed: None });
+                    self.stages.push(StageSummary {
+                        kind: "run",
+                        start_s: start,
+                        end_s: self.eng.time(),
+                        rest_reached: None,
+                        placed: None,
+                    });
                 }
-                Stage::RunUntilRest { kinetic, hold, max, .. } => {
-                    let threshold = kinetic.unwrap_or_else(|| 0.5 * self.total_mass() * REST_SPEED * REST_SPEED);
+                Stage::RunUntilRest {
+                    kinetic, hold, max, ..
+                } => {
+                    let threshold = kinetic
+                        .unwrap_or_else(|| 0.5 * self.total_mass() * REST_SPEED * REST_SPEED);
                     let rest = self.integrate(start + max, Some((threshold, *hold)))?;
                     self.stages.push(StageSummary {
                         kind: "run_until_rest",
@@ -269,7 +304,12 @@ impl<'a> Driver<'a> {
 
     fn total_mass(&self) -> Real {
         let tpl: Vec<_> = self.scene.templates.values().collect();
-        self.eng.state.template.iter().map(|&t| tpl[t as usize].mass).sum()
+        self.eng
+            .state
+            .template
+            .iter()
+            .map(|&t| tpl[t as usize].mass)
+            .sum()
     }
 
     /// Step until `t_end`, or until at rest when `rest = Some((threshold, hold))`. Returns
@@ -278,7 +318,9 @@ impl<'a> Driver<'a> {
         let dt = self.scene.timestep;
         let stage_start = self.eng.time();
         // The rest test costs a pass over the particles: do it about 20 times per hold time.
-        let check_every = rest.map(|(_, hold)| ((hold / 20.0 / dt) as u64).max(1)).unwrap_or(u64::MAX);
+        let check_every = rest
+            .map(|(_, hold)| ((hold / 20.0 / dt) as u64).max(1))
+            .unwrap_or(u64::MAX);
         let mut below_since: Option<Real> = None;
         self.outputs()?;
         while self.eng.time() < t_end - 0.5 * dt {
@@ -340,10 +382,18 @@ impl<'a> Driver<'a> {
     fn progress(&mut self, stage_start: Real, _t_end: Real) {
         let t = self.eng.time();
         let done = self.done_before + (t - stage_start);
-        let frac = if self.planned > 0.0 { (done / self.planned).min(1.0) } else { 1.0 };
+        let frac = if self.planned > 0.0 {
+            (done / self.planned).min(1.0)
+        } else {
+            1.0
+        };
         let wall = self.started.elapsed().as_secs_f64();
         let rate = self.eng.steps() as f64 / wall.max(1e-9);
-        let msg = format!("t = {t:.4} s, {} steps, {rate:.0} steps/s, {} particles", self.eng.steps(), self.eng.state.x.len());
+        let msg = format!(
+            "t = {t:.4} s, {} steps, {rate:.0} steps/s, {} particles",
+            self.eng.steps(),
+            self.eng.state.x.len()
+        );
         match (&self.bar, self.opts.progress) {
             (Some(b), _) => {
                 b.set_position((frac * 1000.0) as u64);
@@ -358,8 +408,11 @@ impl<'a> Driver<'a> {
     }
 
     fn summary(self) -> Summary {
-        let mut measures: IndexMap<String, MeasureSummary> =
-            self.measures.into_iter().map(|(k, (_, _, s))| (k, s)).collect();
+        let mut measures: IndexMap<String, MeasureSummary> = self
+            .measures
+            .into_iter()
+            .map(|(k, (_, _, s))| (k, s))
+            .collect();
         for (name, r) in self.rebound {
             let mut s = MeasureSummary::new("");
             s.value = r.ratio;
@@ -371,7 +424,7 @@ impl<'a> Driver<'a> {
             title: self.scene.title.clone(),
             seed: self.scene.seed,
             particles: self.eng.state.x.len(),
-            lost: self.eng.lost(),
+            lost: self.eng.lost() as usize,
             steps: self.eng.steps(),
             sim_time_s: self.eng.time(),
             wall_time_s: self.started.elapsed().as_secs_f64(),
@@ -380,8 +433,12 @@ impl<'a> Driver<'a> {
             variables: self.scene.variables.clone(),
             stages: self.stages,
             measures,
-            timings_s: self.eng.counters().seconds(),
-            dumps: self.dumps.iter().map(|(d, _)| d.path().display().to_string()).collect(),
+            timings_s: timings(self.eng.counters()),
+            dumps: self
+                .dumps
+                .iter()
+                .map(|(d, _)| d.path().display().to_string())
+                .collect(),
         }
     }
 }
@@ -400,4 +457,16 @@ fn sample(eng: &Engine, kind: MeasureKind) -> Real {
         MeasureKind::Contacts => eng.contact_count() as Real,
         MeasureKind::Rebound => f64::NAN,
     }
+}
+
+fn timings(c: &crate::engine::Counters) -> IndexMap<String, f64> {
+    [
+        ("neighbor", c.neighbor),
+        ("pair", c.pair),
+        ("walls", c.walls),
+        ("integrate", c.integrate),
+    ]
+    .into_iter()
+    .map(|(k, d)| (k.to_string(), d.as_secs_f64()))
+    .collect()
 }

@@ -25,14 +25,33 @@ fn summary(dir: &Path) -> serde_json::Value {
 #[test]
 fn drop_deck_rebound_ratio_equals_restitution() {
     let out = tmp("drop");
-    let st = demdeck().args(["run", "decks/drop.deck", "--quiet", "--out"]).arg(&out).current_dir(root()).status().unwrap();
+    let st = demdeck()
+        .args(["run", "decks/drop.deck", "--quiet", "--out"])
+        .arg(&out)
+        .current_dir(root())
+        .status()
+        .unwrap();
     assert!(st.success());
     let s = summary(&out);
-    for key in ["deck", "seed", "particles", "steps", "sim_time_s", "wall_time_s", "timestep_s", "measures"] {
+    for key in [
+        "deck",
+        "seed",
+        "particles",
+        "steps",
+        "sim_time_s",
+        "wall_time_s",
+        "timestep_s",
+        "measures",
+    ] {
         assert!(s.get(key).is_some(), "summary.json lacks `{key}`");
     }
-    let e = s["measures"]["rebound"]["value"].as_f64().expect("a rebound ratio");
-    assert!((e - 0.80).abs() / 0.80 < 0.005, "rebound/impact velocity ratio {e:.5}, expected e_n = 0.80 within 0.5 %");
+    let e = s["measures"]["rebound"]["value"]
+        .as_f64()
+        .expect("a rebound ratio");
+    assert!(
+        (e - 0.80).abs() / 0.80 < 0.005,
+        "rebound/impact velocity ratio {e:.5}, expected e_n = 0.80 within 0.5 %"
+    );
     assert_eq!(s["particles"], 1);
     assert!(out.join("drop.h5").exists() && out.join("drop.xdmf").exists());
 }
@@ -43,7 +62,16 @@ fn settle_deck_dumps_are_bit_identical_with_one_and_two_threads() {
     for threads in ["1", "2"] {
         let out = tmp(&format!("det{threads}"));
         let st = demdeck()
-            .args(["run", "decks/settle.deck", "--quiet", "--set", "tmax=0.03", "--threads", threads, "--out"])
+            .args([
+                "run",
+                "decks/settle.deck",
+                "--quiet",
+                "--set",
+                "tmax=0.03",
+                "--threads",
+                threads,
+                "--out",
+            ])
             .arg(&out)
             .current_dir(root())
             .status()
@@ -52,7 +80,10 @@ fn settle_deck_dumps_are_bit_identical_with_one_and_two_threads() {
         bytes.push(std::fs::read(out.join("bed.h5")).unwrap());
         assert!(summary(&out)["particles"].as_u64().unwrap() > 2000);
     }
-    assert!(bytes[0] == bytes[1], "bed.h5 differs between 1 and 2 threads");
+    assert!(
+        bytes[0] == bytes[1],
+        "bed.h5 differs between 1 and 2 threads"
+    );
 }
 
 #[test]
@@ -64,25 +95,53 @@ fn too_large_time_step_is_refused_by_check_with_the_safe_value() {
         .current_dir(root())
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let deck = tmp("dtdeck").with_extension("deck");
     let text = std::fs::read_to_string(root().join("decks/drop.deck")).unwrap();
-    std::fs::write(&deck, text.replace("timestep auto fraction 0.02", "timestep 5e-5 s")).unwrap();
-    let out = demdeck().arg("check").arg(&deck).current_dir(root()).output().unwrap();
+    std::fs::write(
+        &deck,
+        text.replace("timestep auto fraction 0.02", "timestep 5e-5 s"),
+    )
+    .unwrap();
+    let out = demdeck()
+        .arg("check")
+        .arg(&deck)
+        .current_dir(root())
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("above the stability limit") && err.contains("largest safe step is t_n/10 = 9.6353e-6 s"), "{err}");
-    assert!(err.contains(&format!("{}:", deck.display())), "message names the file: {err}");
+    assert!(
+        err.contains("above the stability limit")
+            && err.contains("largest safe step is t_n/10 = 9.6353e-6 s"),
+        "{err}"
+    );
+    assert!(
+        err.contains(&format!("{}:", deck.display())),
+        "message names the file: {err}"
+    );
 }
 
 #[test]
 fn misspelt_command_gets_a_suggestion_and_exit_code_2() {
     let deck = tmp("typo").with_extension("deck");
-    std::fs::write(&deck, "domain 0 1 0 1 0 1\nmaterail pom density 1000 youngs 1e9 poisson 0.3\n").unwrap();
+    std::fs::write(
+        &deck,
+        "domain 0 1 0 1 0 1\nmaterail pom density 1000 youngs 1e9 poisson 0.3\n",
+    )
+    .unwrap();
     let out = demdeck().arg("check").arg(&deck).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2));
-    assert!(err.contains(":2:1: error: unknown command `materail`") && err.contains("did you mean `material`?"), "{err}");
+    assert!(
+        err.contains(":2:1: error: unknown command `materail`")
+            && err.contains("did you mean `material`?"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -92,7 +151,11 @@ fn help_prints_syntax_example_and_defaults_for_every_command() {
         let text = String::from_utf8_lossy(&out.stdout);
         assert!(out.status.success());
         for part in ["Syntax:", "Example:", "Defaults:"] {
-            assert!(text.contains(part), "`demdeck help {}` lacks {part}", c.name);
+            assert!(
+                text.contains(part),
+                "`demdeck help {}` lacks {part}",
+                c.name
+            );
         }
     }
     let out = demdeck().args(["help", "contactt"]).output().unwrap();

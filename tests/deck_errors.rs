@@ -20,7 +20,11 @@ fn expectations(text: &str) -> Vec<Expect> {
                 Some((m, h)) => (m.to_string(), Some(h.to_string())),
                 None => (rest.to_string(), None),
             };
-            Expect { loc: (loc != "-").then(|| loc.to_string()), message, help }
+            Expect {
+                loc: (loc != "-").then(|| loc.to_string()),
+                message,
+                help,
+            }
         })
         .collect()
 }
@@ -29,14 +33,25 @@ fn expectations(text: &str) -> Vec<Expect> {
 fn every_bad_deck_reports_the_expected_diagnostic_at_the_expected_place() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/decks/bad");
     let out = std::env::temp_dir().join("demdeck-bad-deck-out");
-    let mut files: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).collect();
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
     files.sort();
-    assert!(files.len() >= 25, "the corpus has {} decks, expected at least 25", files.len());
+    assert!(
+        files.len() >= 25,
+        "the corpus has {} decks, expected at least 25",
+        files.len()
+    );
     let mut failures = Vec::new();
     for f in &files {
         let text = std::fs::read_to_string(f).unwrap();
         let expect = expectations(&text);
-        assert!(!expect.is_empty(), "{} has no `#!` expectation", f.display());
+        assert!(
+            !expect.is_empty(),
+            "{} has no `#!` expectation",
+            f.display()
+        );
         let (sources, result) = check::diagnose(f, &[], &out);
         let diags = match result {
             Ok(_) => {
@@ -53,7 +68,10 @@ fn every_bad_deck_reports_the_expected_diagnostic_at_the_expected_place() {
                     (Some(want), Some(got)) => got == format!("{}:{want}", f.display()),
                     _ => false,
                 };
-                let help_ok = e.help.as_ref().is_none_or(|h| d.help.as_deref().is_some_and(|dh| dh.contains(h)));
+                let help_ok = e
+                    .help
+                    .as_ref()
+                    .is_none_or(|h| d.help.as_deref().is_some_and(|dh| dh.contains(h)));
                 loc_ok && d.message.contains(&e.message) && help_ok
             });
             if !found {
@@ -62,12 +80,21 @@ fn every_bad_deck_reports_the_expected_diagnostic_at_the_expected_place() {
                     f.display(),
                     e.message,
                     e.loc.as_deref().unwrap_or("(no location)"),
-                    e.help.as_ref().map(|h| format!(" with help `{h}`")).unwrap_or_default()
+                    e.help
+                        .as_ref()
+                        .map(|h| format!(" with help `{h}`"))
+                        .unwrap_or_default()
                 ));
             }
         }
     }
-    assert!(failures.is_empty(), "{} of {} bad decks misreported:\n{}", failures.len(), files.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} of {} bad decks misreported:\n{}",
+        failures.len(),
+        files.len(),
+        failures.join("\n")
+    );
 }
 
 #[test]
@@ -79,7 +106,11 @@ fn every_shipped_deck_passes_check() {
         if f.extension().is_some_and(|x| x == "deck") {
             let (sources, result) = check::diagnose(&f, &[], &out);
             if let Err(d) = result {
-                panic!("{} fails check:\n{}", f.display(), d.render(&sources, false));
+                panic!(
+                    "{} fails check:\n{}",
+                    f.display(),
+                    d.render(&sources, false)
+                );
             }
         }
     }

@@ -108,7 +108,10 @@ impl<'a> Engine<'a> {
             self.add_particle(t, x, v, Vec3::zeros());
         }
         if placed.len() < requested {
-            Err(InsertShort { placed: placed.len(), requested })
+            Err(InsertShort {
+                placed: placed.len(),
+                requested,
+            })
         } else {
             Ok(placed.len())
         }
@@ -120,7 +123,8 @@ impl<'a> Engine<'a> {
         self.next_id += 1;
         let tpl = &self.scene.templates[template as usize];
         self.state.push(id, template, tpl, x, v, w);
-        self.wall_hist.extend(std::iter::repeat_n(Vec3::zeros(), self.n_facets));
+        self.wall_hist
+            .extend(std::iter::repeat_n(Vec3::zeros(), self.n_facets));
         self.wall_touch.push(false);
         self.x_build.push(x);
         self.need_rebuild = true;
@@ -143,7 +147,9 @@ impl<'a> Engine<'a> {
     pub fn kinetic_energy(&self) -> Real {
         let s = &self.state;
         (0..s.len())
-            .map(|i| 0.5 * (s.mass[i] * s.v[i].norm_squared() + s.w[i].norm_squared() / s.inv_inertia[i]))
+            .map(|i| {
+                0.5 * (s.mass[i] * s.v[i].norm_squared() + s.w[i].norm_squared() / s.inv_inertia[i])
+            })
             .sum()
     }
 
@@ -183,10 +189,16 @@ impl<'a> Engine<'a> {
     }
 
     /// Calls `f(wall index, params, overlap)` for each wall facet particle `i` overlaps.
-    fn for_wall_contact(&self, i: usize, mut f: impl FnMut(usize, &crate::scene::PairParams, Real)) {
+    fn for_wall_contact(
+        &self,
+        i: usize,
+        mut f: impl FnMut(usize, &crate::scene::PairParams, Real),
+    ) {
         let s = &self.state;
         for (w, wall) in self.walls.iter().enumerate() {
-            let Some(p) = self.plan.wall(s.template[i], w) else { continue };
+            let Some(p) = self.plan.wall(s.template[i], w) else {
+                continue;
+            };
             for k in 0..wall.n_facets() {
                 let d = wall.facet(k, s.x[i]).0;
                 if d < s.radius[i] {
@@ -218,10 +230,24 @@ impl<'a> Engine<'a> {
             }
         }
         self.for_wall_contact(i, |w, p, delta| {
-            let name = self.scene.walls.get_index(w).map_or("?", |(n, _)| n.as_str());
-            consider(&|| format!("wall {name}"), delta / (2.0 * s.radius[i]), p.tn);
+            let name = self
+                .scene
+                .walls
+                .get_index(w)
+                .map_or("?", |(n, _)| n.as_str());
+            consider(
+                &|| format!("wall {name}"),
+                delta / (2.0 * s.radius[i]),
+                p.tn,
+            );
         });
-        guard::Culprit { time, id: s.id[i], x: s.x[i], v: s.v[i], partner }
+        guard::Culprit {
+            time,
+            id: s.id[i],
+            x: s.x[i],
+            v: s.v[i],
+            partner,
+        }
     }
 }
 

@@ -15,19 +15,49 @@ pub struct WallGeom {
 
 #[derive(Clone, Debug)]
 enum Geom {
-    Plane { p: Vec3, n: Vec3 },
-    Cyl { axis: usize, c: Vec3, r: Real, lo: Real, hi: Real, inside: bool },
-    Box { lo: Vec3, hi: Vec3 },
+    Plane {
+        p: Vec3,
+        n: Vec3,
+    },
+    Cyl {
+        axis: usize,
+        c: Vec3,
+        r: Real,
+        lo: Real,
+        hi: Real,
+        inside: bool,
+    },
+    Box {
+        lo: Vec3,
+        hi: Vec3,
+    },
 }
 
 impl WallGeom {
     pub fn new(shape: &WallShape, facet0: usize) -> Self {
         let shape = match *shape {
-            WallShape::Plane { point, normal } => Geom::Plane { p: point, n: normal.normalize() },
-            WallShape::Cylinder { axis, center, radius, lo, hi, side } => {
+            WallShape::Plane { point, normal } => Geom::Plane {
+                p: point,
+                n: normal.normalize(),
+            },
+            WallShape::Cylinder {
+                axis,
+                center,
+                radius,
+                lo,
+                hi,
+                side,
+            } => {
                 let mut c = center;
                 c[axis] = 0.0;
-                Geom::Cyl { axis, c, r: radius, lo, hi, inside: side == Side::Inside }
+                Geom::Cyl {
+                    axis,
+                    c,
+                    r: radius,
+                    lo,
+                    hi,
+                    inside: side == Side::Inside,
+                }
             }
             WallShape::Box(b) => Geom::Box { lo: b.lo, hi: b.hi },
         };
@@ -47,7 +77,14 @@ impl WallGeom {
     pub fn facet(&self, k: usize, x: Vec3) -> (Real, Vec3) {
         match self.shape {
             Geom::Plane { p, n } => ((x - p).dot(&n), n),
-            Geom::Cyl { axis, c, r, lo, hi, inside } => {
+            Geom::Cyl {
+                axis,
+                c,
+                r,
+                lo,
+                hi,
+                inside,
+            } => {
                 if x[axis] < lo || x[axis] > hi {
                     return (Real::INFINITY, Vec3::zeros());
                 }

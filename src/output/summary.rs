@@ -17,7 +17,10 @@ pub struct MeasureSummary {
 
 impl MeasureSummary {
     pub fn new(unit: &'static str) -> Self {
-        MeasureSummary { unit, ..Default::default() }
+        MeasureSummary {
+            unit,
+            ..Default::default()
+        }
     }
     pub fn sample(&mut self, t: f64, v: f64) {
         self.time_s.push(t);

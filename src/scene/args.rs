@@ -96,7 +96,10 @@ impl<'a> Args<'a> {
         if choices.contains(&w.node.as_str()) {
             return Some(w);
         }
-        let noun = what.strip_prefix("an ").or_else(|| what.strip_prefix("a ")).unwrap_or(what);
+        let noun = what
+            .strip_prefix("an ")
+            .or_else(|| what.strip_prefix("a "))
+            .unwrap_or(what);
         let mut d = Diagnostic::error(format!("unknown {noun} `{}`", w.node))
             .at(w.span, format!("expected one of: {}", choices.join(", ")));
         if let Some(s) = did_you_mean(&w.node, choices.iter().copied()) {

@@ -107,24 +107,21 @@ pub fn from_deck(
         }
     }
     let scene = b.finish(deck_path);
-    let Builder { diags, .. } = b;
-    let mut errors = diags;
-    match scene {
-        Some(scene) if !errors.has_errors() => {
-            let (errs, warnings) = validate(&scene);
-            errors.extend(errs);
-            if errors.has_errors() {
-                return Err(errors);
-            }
-            let mut all = Diagnostics(errors.0);
-            all.extend(warnings);
-            Ok(Built {
-                scene,
-                warnings: all,
-            })
-        }
-        _ => Err(errors),
+    let mut diags = b.diags;
+    let Some(scene) = scene else {
+        return Err(diags);
+    };
+    // Whole-scene checks run even after errors, so one `check` lists every problem.
+    let (errors, warnings) = validate(&scene);
+    diags.extend(errors);
+    if diags.has_errors() {
+        return Err(diags);
     }
+    diags.extend(warnings);
+    Ok(Built {
+        scene,
+        warnings: diags,
+    })
 }
 
 impl Builder<'_> {
@@ -352,26 +349,22 @@ impl Builder<'_> {
         };
         scene.timestep = match scene.timestep_spec {
             TimestepSpec::Fixed(dt) => dt,
-            TimestepSpec::Auto { fraction } => {
-                fraction
-                    * contact_durations(&scene)
-                        .first()
-                        .map(|c| c.tn)
-                        .unwrap_or(f64::INFINITY)
-            }
+            TimestepSpec::Auto { fraction } => match contact_durations(&scene).first() {
+                Some(short) => fraction * short.tn,
+                None => {
+                    self.diags.push(Diagnostic::warning(format!(
+                        "no contact can occur (no inserted particles with a contact law): `timestep auto` uses {FREE_FLIGHT_STEP} s"
+                    )));
+                    FREE_FLIGHT_STEP
+                }
+            },
         };
-        if !scene.timestep.is_finite() {
-            self.diags.push(
-                Diagnostic::error(
-                    "`timestep auto` needs at least one particle template with a contact law",
-                )
-                .help("give an explicit `timestep DT` or declare templates and contacts"),
-            );
-            return None;
-        }
         Some(scene)
     }
 }
+
+/// Time step of `timestep auto` when no contact can occur, s.
+const FREE_FLIGHT_STEP: Real = 1e-5;
 
 /// The contact duration of one pair type that can occur in the scene.
 #[derive(Clone, Debug)]
@@ -393,6 +386,20 @@ pub fn inserted_templates(scene: &Scene) -> Vec<TemplateId> {
     v
 }
 
+/// Whether the deck inserts at most one particle of template `t` (it cannot touch itself).
+fn at_most_one(scene: &Scene, t: TemplateId) -> bool {
+    let n: usize = scene
+        .inserts
+        .iter()
+        .filter(|i| i.mix.iter().any(|m| m.0 == t))
+        .map(|i| match (i.amount, i.mix.len()) {
+            (Amount::Count(n), 1) => n,
+            _ => 2,
+        })
+        .sum();
+    n <= 1
+}
+
 /// Contact durations of all pair types that can touch, shortest first.
 pub fn contact_durations(scene: &Scene) -> Vec<Duration> {
     let mats: Vec<_> = scene.materials.values().collect();
@@ -403,6 +410,9 @@ pub fn contact_durations(scene: &Scene) -> Vec<Duration> {
         let ti = tpl[i as usize];
         for &j in &ts[k..] {
             let tj = tpl[j as usize];
+            if i == j && at_most_one(scene, i) {
+                continue;
+            }
             if let Some(law) = scene.contacts.get(ti.material, tj.material) {
                 let p = PairParams::derive(
                     law,
@@ -462,6 +472,9 @@ fn validate(scene: &Scene) -> (Diagnostics, Diagnostics) {
         let ti = tpl[i as usize];
         for &j in &ts[k..] {
             let tj = tpl[j as usize];
+            if i == j && at_most_one(scene, i) {
+                continue;
+            }
             if scene.contacts.get(ti.material, tj.material).is_none() {
                 errors.push(
                     Diagnostic::error(format!(

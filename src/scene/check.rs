@@ -20,7 +20,10 @@ pub fn diagnose(
     path: &std::path::Path,
     sets: &[String],
     out_dir: &std::path::Path,
-) -> (SourceMap, Result<(super::build::Built, Vec<usize>), Diagnostics>) {
+) -> (
+    SourceMap,
+    Result<(super::build::Built, Vec<usize>), Diagnostics>,
+) {
     let (sources, built) = super::load(path, sets);
     let mut built = match built {
         Ok(b) => b,
@@ -77,7 +80,11 @@ fn estimate(scene: &Scene, i: usize) -> usize {
     let ins = &scene.inserts[i];
     match ins.amount {
         Amount::Count(n) => n,
-        Amount::Mass(m) => ins.mix.iter().map(|(t, f)| (f * m / scene.templates[*t as usize].mass).round() as usize).sum(),
+        Amount::Mass(m) => ins
+            .mix
+            .iter()
+            .map(|(t, f)| (f * m / scene.templates[*t as usize].mass).round() as usize)
+            .sum(),
     }
 }
 
@@ -96,15 +103,28 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
     let _ = writeln!(o, "deck     {}", scene.deck_path);
     let _ = writeln!(o, "title    {}", scene.title);
     let _ = writeln!(o, "seed     {}", scene.seed);
-    let _ = writeln!(o, "domain   {} .. {} m", v3(&scene.domain.lo), v3(&scene.domain.hi));
+    let _ = writeln!(
+        o,
+        "domain   {} .. {} m",
+        v3(&scene.domain.lo),
+        v3(&scene.domain.hi)
+    );
     let _ = writeln!(o, "gravity  {} m/s2", v3(&scene.gravity));
     if !scene.variables.is_empty() {
-        let vars: Vec<String> = scene.variables.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+        let vars: Vec<String> = scene
+            .variables
+            .iter()
+            .map(|(k, v)| format!("{k} = {v}"))
+            .collect();
         let _ = writeln!(o, "variables {}", vars.join(", "));
     }
     let _ = writeln!(o, "\nmaterials");
     for m in scene.materials.values() {
-        let _ = writeln!(o, "  {:<10} density {} kg/m3, E {:.3e} Pa, nu {}", m.name, m.density, m.youngs, m.poisson);
+        let _ = writeln!(
+            o,
+            "  {:<10} density {} kg/m3, E {:.3e} Pa, nu {}",
+            m.name, m.density, m.youngs, m.poisson
+        );
     }
     let _ = writeln!(o, "\ntemplates");
     for t in scene.templates.values() {
@@ -120,21 +140,41 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
     let _ = writeln!(o, "\nwalls");
     for w in scene.walls.values() {
         let shape = match &w.shape {
-            WallShape::Plane { point, normal } => format!("plane through {} normal {}", v3(point), v3(normal)),
-            WallShape::Cylinder { axis, center, radius, lo, hi, side } => format!(
+            WallShape::Plane { point, normal } => {
+                format!("plane through {} normal {}", v3(point), v3(normal))
+            }
+            WallShape::Cylinder {
+                axis,
+                center,
+                radius,
+                lo,
+                hi,
+                side,
+            } => format!(
                 "cylinder along {} centre {} radius {} from {} to {}, particles {}",
                 ["x", "y", "z"][*axis],
                 v3(center),
                 mm(*radius),
                 mm(*lo),
                 mm(*hi),
-                if *side == Side::Inside { "inside" } else { "outside" }
+                if *side == Side::Inside {
+                    "inside"
+                } else {
+                    "outside"
+                }
             ),
             WallShape::Box(b) => format!("box {} .. {}", v3(&b.lo), v3(&b.hi)),
         };
-        let _ = writeln!(o, "  {:<10} {shape}, material {}", w.name, mats[w.material as usize]);
+        let _ = writeln!(
+            o,
+            "  {:<10} {shape}, material {}",
+            w.name, mats[w.material as usize]
+        );
     }
-    let _ = writeln!(o, "\ncontact types (per template pair and template-wall pair)");
+    let _ = writeln!(
+        o,
+        "\ncontact types (per template pair and template-wall pair)"
+    );
     let names: Vec<_> = scene.templates.keys().collect();
     let walls: Vec<_> = scene.walls.keys().collect();
     for i in 0..plan.n_types {
@@ -144,7 +184,13 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
                     o,
                     "  {:<22} kn {:.3e} N/m, kt {:.3e} N/m, gamma_n {:.3e} kg/s, mu {}, muroll {:.3e} m, m_eff {:.3e} kg, t_n {:.4e} s",
                     format!("{} / {}", names[i], names[j]),
-                    p.kn, p.kt, p.gamma_n, p.mu, p.muroll, p.meff, p.tn
+                    p.kn,
+                    p.kt,
+                    p.gamma_n,
+                    p.mu,
+                    p.muroll,
+                    p.meff,
+                    p.tn
                 );
             }
         }
@@ -154,7 +200,13 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
                     o,
                     "  {:<22} kn {:.3e} N/m, kt {:.3e} N/m, gamma_n {:.3e} kg/s, mu {}, muroll {:.3e} m, m_eff {:.3e} kg, t_n {:.4e} s",
                     format!("{} / wall {}", names[i], wn),
-                    p.kn, p.kt, p.gamma_n, p.mu, p.muroll, p.meff, p.tn
+                    p.kn,
+                    p.kt,
+                    p.gamma_n,
+                    p.mu,
+                    p.muroll,
+                    p.meff,
+                    p.tn
                 );
             }
         }
@@ -163,13 +215,35 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
     for (k, ins) in scene.inserts.iter().enumerate() {
         let region = match &ins.region {
             Region::Box(b) => format!("box {} .. {}", v3(&b.lo), v3(&b.hi)),
-            Region::Cylinder { axis, radius, lo, hi, .. } => {
-                format!("cylinder along {} radius {} from {} to {}", ["x", "y", "z"][*axis], mm(*radius), mm(*lo), mm(*hi))
+            Region::Cylinder {
+                axis,
+                radius,
+                lo,
+                hi,
+                ..
+            } => {
+                format!(
+                    "cylinder along {} radius {} from {} to {}",
+                    ["x", "y", "z"][*axis],
+                    mm(*radius),
+                    mm(*lo),
+                    mm(*hi)
+                )
             }
             Region::Point(p) => format!("exactly at {}", v3(p)),
         };
-        let mix: Vec<String> = ins.mix.iter().map(|(t, f)| format!("{} {:.3}", names[*t as usize], f)).collect();
-        let _ = writeln!(o, "  {:<10} {} particles in {region}, mass fractions {}", ins.name, counts[k], mix.join(", "));
+        let mix: Vec<String> = ins
+            .mix
+            .iter()
+            .map(|(t, f)| format!("{} {:.3}", names[*t as usize], f))
+            .collect();
+        let _ = writeln!(
+            o,
+            "  {:<10} {} particles in {region}, mass fractions {}",
+            ins.name,
+            counts[k],
+            mix.join(", ")
+        );
     }
     let n: usize = counts.iter().sum();
     let durations = contact_durations(scene);
@@ -184,17 +258,27 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
             short.what,
             1.0 / MAX_STEP_FRACTION
         );
-        let _ = writeln!(o, "  about {:.0} steps per contact", short.tn / scene.timestep);
+        let _ = writeln!(
+            o,
+            "  about {:.0} steps per contact",
+            short.tn / scene.timestep
+        );
     }
     let _ = writeln!(o, "  skin = {}", mm(scene.skin));
     let _ = writeln!(o, "\nstages");
     for st in &scene.stages {
         let line = match st {
             Stage::Insert(i) => format!("insert {}", scene.inserts[*i].name),
-            Stage::Run { duration, .. } => format!("run {duration} s ({:.0} steps)", duration / scene.timestep),
-            Stage::RunUntilRest { kinetic, hold, max, .. } => format!(
+            Stage::Run { duration, .. } => {
+                format!("run {duration} s ({:.0} steps)", duration / scene.timestep)
+            }
+            Stage::RunUntilRest {
+                kinetic, hold, max, ..
+            } => format!(
                 "run until rest: kinetic energy below {} for {hold} s, at most {max} s ({:.0} steps)",
-                kinetic.map_or("the default (mean speed 1 mm/s)".to_string(), |k| format!("{k:.3e} J")),
+                kinetic.map_or("the default (mean speed 1 mm/s)".to_string(), |k| format!(
+                    "{k:.3e} J"
+                )),
                 max / scene.timestep
             ),
         };
@@ -203,14 +287,27 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
     let _ = writeln!(o, "\noutputs");
     for d in &scene.dumps {
         let f: Vec<&str> = d.fields.iter().map(|f| f.name()).collect();
-        let _ = writeln!(o, "  dump {} -> {} every {} s: {}", d.name, d.file, d.every, f.join(" "));
+        let _ = writeln!(
+            o,
+            "  dump {} -> {} every {} s: {}",
+            d.name,
+            d.file,
+            d.every,
+            f.join(" ")
+        );
     }
-    let _ = writeln!(o, "  measures: kinetic_energy, max_overlap_ratio, contacts (built in, every 1 ms)");
+    let _ = writeln!(
+        o,
+        "  measures: kinetic_energy, max_overlap_ratio, contacts (built in, every 1 ms)"
+    );
     for m in &scene.measures {
         let _ = writeln!(o, "  measure {} ({:?}) every {} s", m.name, m.kind, m.every);
     }
     let _ = writeln!(o, "\nplan");
-    let _ = writeln!(o, "  particles: {n} spheres (sphere-only kernel, no body indirection)");
+    let _ = writeln!(
+        o,
+        "  particles: {n} spheres (sphere-only kernel, no body indirection)"
+    );
     for note in &plan.notes {
         let _ = writeln!(o, "  {note}");
     }

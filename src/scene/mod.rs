@@ -266,7 +266,13 @@ impl Scene {
 
 /// Read a deck file, apply `--set NAME=VALUE` overrides and build the validated scene.
 /// The returned SourceMap renders the diagnostics.
-pub fn load(path: &std::path::Path, sets: &[String]) -> (crate::deck::SourceMap, Result<build::Built, crate::deck::Diagnostics>) {
+pub fn load(
+    path: &std::path::Path,
+    sets: &[String],
+) -> (
+    crate::deck::SourceMap,
+    Result<build::Built, crate::deck::Diagnostics>,
+) {
     use crate::deck::{Diagnostic, Diagnostics, Spanned};
     let mut sources = crate::deck::SourceMap::default();
     let deck = match crate::deck::load(path, &mut sources) {
@@ -277,7 +283,9 @@ pub fn load(path: &std::path::Path, sets: &[String]) -> (crate::deck::SourceMap,
     let mut overrides = Vec::new();
     for s in sets {
         let Some((name, value)) = s.split_once('=') else {
-            errors.push(Diagnostic::error(format!("--set `{s}`: expected NAME=VALUE, e.g. --set mu=0.3")));
+            errors.push(Diagnostic::error(format!(
+                "--set `{s}`: expected NAME=VALUE, e.g. --set mu=0.3"
+            )));
             continue;
         };
         let label = format!("--set {name}");

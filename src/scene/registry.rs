@@ -601,7 +601,9 @@ fn build_insert(b: &mut Builder, c: &Command) {
     let Some(name) = a.word("an insertion name") else {
         return;
     };
-    let Some(style) = a.choice("an insertion style", &["pack", "at"]) else { return };
+    let Some(style) = a.choice("an insertion style", &["pack", "at"]) else {
+        return;
+    };
     if style.node == "at" {
         return build_insert_at(b, c, name);
     }
@@ -692,7 +694,9 @@ fn build_insert(b: &mut Builder, c: &Command) {
 fn build_insert_at(b: &mut Builder, c: &Command, name: Spanned<String>) {
     let mut a = Args::new(c, &b.vars, &mut b.diags);
     a.skip(2);
-    let Some(at) = a.vec3(Dim::LENGTH, "position") else { return };
+    let Some(at) = a.vec3(Dim::LENGTH, "position") else {
+        return;
+    };
     let (mut template, mut velocity) = (None, Vec3::zeros());
     while let Some(k) = a.key(&["template", "velocity"]) {
         match k.node.as_str() {
