@@ -39,6 +39,8 @@ pub struct Builder<'s> {
     pub stages: Vec<Stage>,
     pub timestep: Option<(TimestepSpec, Span)>,
     pub skin: Option<Real>,
+    /// Some `contact` line had an error (then missing pair laws are not reported).
+    pub contact_failed: bool,
 }
 
 /// A built scene and the warnings found on the way.
@@ -79,6 +81,7 @@ pub fn from_deck(
         stages: Vec::new(),
         timestep: None,
         skin: None,
+        contact_failed: false,
     };
     for cmd in &deck.commands {
         match registry::find(&cmd.name.node) {
@@ -107,12 +110,12 @@ pub fn from_deck(
         }
     }
     let scene = b.finish(deck_path);
-    let mut diags = b.diags;
     let Some(scene) = scene else {
-        return Err(diags);
+        return Err(b.diags);
     };
     // Whole-scene checks run even after errors, so one `check` lists every problem.
-    let (errors, warnings) = validate(&scene);
+    let (errors, warnings) = validate(&scene, !b.contact_failed);
+    let mut diags = b.diags;
     diags.extend(errors);
     if diags.has_errors() {
         return Err(diags);
@@ -352,9 +355,11 @@ impl Builder<'_> {
             TimestepSpec::Auto { fraction } => match contact_durations(&scene).first() {
                 Some(short) => fraction * short.tn,
                 None => {
-                    self.diags.push(Diagnostic::warning(format!(
+                    if !self.diags.has_errors() {
+                        self.diags.push(Diagnostic::warning(format!(
                         "no contact can occur (no inserted particles with a contact law): `timestep auto` uses {FREE_FLIGHT_STEP} s"
                     )));
+                    }
                     FREE_FLIGHT_STEP
                 }
             },
@@ -449,7 +454,7 @@ pub fn contact_durations(scene: &Scene) -> Vec<Duration> {
 pub const MAX_STEP_FRACTION: Real = 0.1;
 
 /// Checks that need the whole scene. Returns (errors, warnings).
-fn validate(scene: &Scene) -> (Diagnostics, Diagnostics) {
+fn validate(scene: &Scene, check_pairs: bool) -> (Diagnostics, Diagnostics) {
     let mut errors = Diagnostics::default();
     let mut warnings = Diagnostics::default();
     let ts = inserted_templates(scene);
@@ -472,7 +477,7 @@ fn validate(scene: &Scene) -> (Diagnostics, Diagnostics) {
         let ti = tpl[i as usize];
         for &j in &ts[k..] {
             let tj = tpl[j as usize];
-            if i == j && at_most_one(scene, i) {
+            if !check_pairs || (i == j && at_most_one(scene, i)) {
                 continue;
             }
             if scene.contacts.get(ti.material, tj.material).is_none() {
@@ -487,7 +492,7 @@ fn validate(scene: &Scene) -> (Diagnostics, Diagnostics) {
             }
         }
         for w in scene.walls.values() {
-            if scene.contacts.get(ti.material, w.material).is_none() {
+            if check_pairs && scene.contacts.get(ti.material, w.material).is_none() {
                 errors.push(
                     Diagnostic::error(format!(
                         "no contact law for materials `{}` and `{}`: template `{}` can touch wall `{}`",

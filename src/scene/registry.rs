@@ -282,6 +282,13 @@ fn build_material(b: &mut Builder, c: &Command) {
 }
 
 fn build_contact(b: &mut Builder, c: &Command) {
+    let before = b.diags.errors().count();
+    contact_line(b, c);
+    // A broken contact line must not also be reported as a missing pair law.
+    b.contact_failed |= b.diags.errors().count() > before;
+}
+
+fn contact_line(b: &mut Builder, c: &Command) {
     let mut a = Args::new(c, &b.vars, &mut b.diags);
     let Some(m1) = a.word("a material name (or `default`)") else {
         return;
