@@ -7,6 +7,7 @@
 pub mod deck;
 pub mod engine;
 pub mod math;
+pub mod measure;
 pub mod output;
 pub mod run;
 pub mod scene;
