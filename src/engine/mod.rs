@@ -33,7 +33,7 @@ use neighbor::NeighborList;
 use walls::WallGeom;
 
 /// Smallest number of pair slots per rayon task.
-const PAR_PAIRS: usize = 256;
+const PAR_PAIRS: usize = 1024;
 /// Smallest number of particles per rayon task.
 const PAR_PARTICLES: usize = 512;
 
