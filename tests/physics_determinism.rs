@@ -16,22 +16,47 @@ fn pour(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64, usize) {
     b.contact(pom, steel, law(1e5, 0.7, 0.4, 6e-5));
     let d5 = b.sphere("d5", 2.5e-3, pom);
     let d7 = b.sphere("d7", 3.5e-3, pom);
-    let cyl = |radius, side: Side| WallShape::Cylinder { axis: 2, center: Vec3::zeros(), radius, lo: 0.0, hi: 0.2, side };
+    let cyl = |radius, side: Side| WallShape::Cylinder {
+        axis: 2,
+        center: Vec3::zeros(),
+        radius,
+        lo: 0.0,
+        hi: 0.2,
+        side,
+    };
     b.wall("floor", floor(), steel);
     b.wall("tube", cyl(0.03, Side::Inside), steel);
     b.gravity(vec3(0.0, 0.0, -9.81));
     b.domain(vec3(-0.05, -0.05, -0.01), vec3(0.05, 0.05, 0.3));
-    let region = Region::Cylinder { axis: 2, center: Vec3::zeros(), radius: 0.03, lo: 0.0, hi: 0.14 };
-    b.insert(region, vec![(d5, 0.5), (d7, 0.5)], Amount::Count(700), vec3(0.3, 0.0, -1.0));
+    let region = Region::Cylinder {
+        axis: 2,
+        center: Vec3::zeros(),
+        radius: 0.03,
+        lo: 0.0,
+        hi: 0.14,
+    };
+    b.insert(
+        region,
+        vec![(d5, 0.5), (d7, 0.5)],
+        Amount::Count(700),
+        vec3(0.3, 0.0, -1.0),
+    );
     let (scene, plan) = b.build(1.0 / 20.0);
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
     pool.install(|| {
         let mut e = Engine::new(&scene, &plan);
         e.insert(0).unwrap();
         // Random velocities, so that the pour collides everywhere from the start.
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         for v in &mut e.state.v {
-            *v += vec3(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5);
+            *v += vec3(
+                rng.random::<f64>() - 0.5,
+                rng.random::<f64>() - 0.5,
+                rng.random::<f64>() - 0.5,
+            );
         }
         let mut contacts = 0;
         for _ in 0..5000 {
@@ -39,7 +64,13 @@ fn pour(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64, usize) {
             contacts += e.contact_count();
         }
         let s = &e.state;
-        (s.x.clone(), s.v.clone(), s.w.clone(), e.counters().parallel_passes, contacts)
+        (
+            s.x.clone(),
+            s.v.clone(),
+            s.w.clone(),
+            e.counters().parallel_passes,
+            contacts,
+        )
     })
 }
 
@@ -47,12 +78,19 @@ fn pour(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64, usize) {
 fn one_and_two_threads_give_bit_identical_trajectories() {
     let (x1, v1, w1, p1, c1) = pour(1);
     let (x2, v2, w2, p2, c2) = pour(2);
-    println!("{} particles, {c1} contact-steps; parallel passes: {p1} (1 thread), {p2} (2 threads)", x1.len());
+    println!(
+        "{} particles, {c1} contact-steps; parallel passes: {p1} (1 thread), {p2} (2 threads)",
+        x1.len()
+    );
     assert_eq!(p1, 0);
     assert!(p2 > 1000, "the parallel path must run at 2 threads");
     assert!(c1 > 20_000, "the pour must collide");
     assert_eq!(c1, c2);
-    let bits = |a: &[Vec3]| a.iter().flat_map(|v| v.iter().map(|c| c.to_bits())).collect::<Vec<u64>>();
+    let bits = |a: &[Vec3]| {
+        a.iter()
+            .flat_map(|v| v.iter().map(|c| c.to_bits()))
+            .collect::<Vec<u64>>()
+    };
     assert!(bits(&x1) == bits(&x2), "positions differ");
     assert!(bits(&v1) == bits(&v2), "velocities differ");
     assert!(bits(&w1) == bits(&w2), "angular velocities differ");

@@ -16,16 +16,28 @@ fn elastic_frictionless_gas_in_a_box_conserves_total_energy() {
     b.contact(pom, pom, law(1e5, 1.0, 0.0, 0.0));
     b.contact(pom, acrylic, law(1e5, 1.0, 0.0, 0.0));
     let t = b.sphere("d5", 2.5e-3, pom);
-    let bx = Aabb { lo: vec3(0.0, 0.0, 0.0), hi: vec3(0.05, 0.05, 0.05) };
+    let bx = Aabb {
+        lo: vec3(0.0, 0.0, 0.0),
+        hi: vec3(0.05, 0.05, 0.05),
+    };
     b.wall("box", WallShape::Box(bx), acrylic);
     b.gravity(vec3(0.0, 0.0, -9.81));
-    b.insert(Region::Box(bx), vec![(t, 1.0)], Amount::Count(500), vec3(0.0, 0.0, 0.0));
+    b.insert(
+        Region::Box(bx),
+        vec![(t, 1.0)],
+        Amount::Count(500),
+        vec3(0.0, 0.0, 0.0),
+    );
     let (scene, plan) = b.build(1.0 / 50.0);
     let mut e = Engine::new(&scene, &plan);
     assert_eq!(e.insert(0).unwrap(), 500);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     for v in &mut e.state.v {
-        *v = vec3(rng.random::<Real>() - 0.5, rng.random::<Real>() - 0.5, rng.random::<Real>() - 0.5);
+        *v = vec3(
+            rng.random::<Real>() - 0.5,
+            rng.random::<Real>() - 0.5,
+            rng.random::<Real>() - 0.5,
+        );
     }
     let total = |e: &Engine| e.kinetic_energy() + e.potential_energy();
     e.step().unwrap();

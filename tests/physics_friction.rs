@@ -5,8 +5,8 @@ mod common;
 use common::*;
 use demdeck::engine::Engine;
 use demdeck::math::{Real, Vec3, vec3};
-use demdeck::scene::plan::Plan;
 use demdeck::scene::Scene;
+use demdeck::scene::plan::Plan;
 
 const G: Real = 9.81;
 const R: Real = 2.5e-3;
@@ -59,7 +59,11 @@ fn sliding_sphere_rolls_without_slipping_after_2v0_over_7_mu_g_at_five_sevenths_
     );
     assert!(rel(t_stick, t_expected) < 1e-2);
     assert!(rel(v_end, 5.0 / 7.0 * v0) < 1e-2);
-    assert!(slip(&e).abs() < 1e-3 * v0, "slipping again: {} m/s", slip(&e));
+    assert!(
+        slip(&e).abs() < 1e-3 * v0,
+        "slipping again: {} m/s",
+        slip(&e)
+    );
 }
 
 #[test]
@@ -90,7 +94,11 @@ fn rolling_sphere_decelerates_at_five_sevenths_mu_roll_g_over_r() {
         100.0 * rel(a, expected)
     );
     assert!(rel(a, expected) < 1e-2);
-    assert!(slip(&e).abs() < 1e-4, "rolling must not slip: {} m/s", slip(&e));
+    assert!(
+        slip(&e).abs() < 1e-4,
+        "rolling must not slip: {} m/s",
+        slip(&e)
+    );
 }
 
 #[test]
@@ -100,7 +108,12 @@ fn stopped_sphere_does_not_gain_spin_from_rolling_friction() {
     let m = scene.templates[0].mass;
     let d = R - m * G / 1e5;
     // 1 mm/s rolling stops after about 7 ms; then run on for as long again.
-    place(&mut e, &scene, vec3(1e-3, 0.0, 0.0), vec3(0.0, 1e-3 / d, 0.0));
+    place(
+        &mut e,
+        &scene,
+        vec3(1e-3, 0.0, 0.0),
+        vec3(0.0, 1e-3 / d, 0.0),
+    );
     while e.time() < 0.015 {
         e.step().unwrap();
     }
@@ -110,7 +123,17 @@ fn stopped_sphere_does_not_gain_spin_from_rolling_friction() {
         e.step().unwrap();
         ke_max = ke_max.max(e.kinetic_energy());
     }
-    println!("kinetic energy at rest {ke:.3e} J, largest afterwards {ke_max:.3e} J, spin {:.3e} rad/s", e.state.w[0].norm());
-    assert!(ke_max <= ke.max(1e-15), "rolling friction injected energy: {ke} -> {ke_max} J");
-    assert!(e.state.w[0].norm() < 1e-3, "spin chatter {} rad/s", e.state.w[0].norm());
+    println!(
+        "kinetic energy at rest {ke:.3e} J, largest afterwards {ke_max:.3e} J, spin {:.3e} rad/s",
+        e.state.w[0].norm()
+    );
+    assert!(
+        ke_max <= ke.max(1e-15),
+        "rolling friction injected energy: {ke} -> {ke_max} J"
+    );
+    assert!(
+        e.state.w[0].norm() < 1e-3,
+        "spin chatter {} rad/s",
+        e.state.w[0].norm()
+    );
 }

@@ -26,7 +26,12 @@ fn impact(en: Real, kn: Real, r: Real, v0: Real, fraction: Real) -> Impact {
     let tn = plan.wall(t, 0).unwrap().tn;
     let dt = plan.dt;
     let mut e = Engine::new(&scene, &plan);
-    e.add_particle(t, vec3(0.0, 0.0, r + 3.3 * v0 * dt), vec3(0.0, 0.0, -v0), vec3(0.0, 0.0, 0.0));
+    e.add_particle(
+        t,
+        vec3(0.0, 0.0, r + 3.3 * v0 * dt),
+        vec3(0.0, 0.0, -v0),
+        vec3(0.0, 0.0, 0.0),
+    );
     let (mut t_in, mut t_out, mut max_overlap) = (None, None, 0.0f64);
     let mut z_prev = e.state.x[0].z;
     while t_out.is_none() {
@@ -43,7 +48,12 @@ fn impact(en: Real, kn: Real, r: Real, v0: Real, fraction: Real) -> Impact {
         assert!(e.time() < 100.0 * tn, "no rebound after 100 t_n");
     }
     e.step().unwrap();
-    Impact { ratio: e.state.v[0].z / v0, duration: t_out.unwrap() - t_in.unwrap(), max_overlap, tn }
+    Impact {
+        ratio: e.state.v[0].z / v0,
+        duration: t_out.unwrap() - t_in.unwrap(),
+        max_overlap,
+        tn,
+    }
 }
 
 #[test]
@@ -59,7 +69,12 @@ fn restitution_and_duration_of_a_wall_impact_match_e_n_and_t_n() {
             100.0 * rel(m.duration, m.tn)
         );
         assert!(rel(m.ratio, en) < 5e-3, "e_n {en}: measured {}", m.ratio);
-        assert!(rel(m.duration, m.tn) < 2e-2, "e_n {en}: duration {} s vs t_n {} s", m.duration, m.tn);
+        assert!(
+            rel(m.duration, m.tn) < 2e-2,
+            "e_n {en}: duration {} s vs t_n {} s",
+            m.duration,
+            m.tn
+        );
     }
 }
 
@@ -71,8 +86,16 @@ fn paper_reference_impact_of_a_5_mm_pom_sphere() {
          duration {:.5e} s, max overlap {:.5e} m (paper 2.7239e-5 m), rebound ratio {:.5}",
         m.tn, m.duration, m.max_overlap, m.ratio
     );
-    assert!(rel(m.duration, 9.6353e-5) < 1e-2, "duration {} s", m.duration);
-    assert!(rel(m.max_overlap, 2.7239e-5) < 1e-2, "max overlap {} m", m.max_overlap);
+    assert!(
+        rel(m.duration, 9.6353e-5) < 1e-2,
+        "duration {} s",
+        m.duration
+    );
+    assert!(
+        rel(m.max_overlap, 2.7239e-5) < 1e-2,
+        "max overlap {} m",
+        m.max_overlap
+    );
     assert!(rel(m.ratio, 0.8) < 5e-3, "rebound ratio {}", m.ratio);
 }
 
@@ -87,8 +110,18 @@ fn head_on_collision_of_unequal_spheres_conserves_momentum_and_reproduces_e_n() 
     let (scene, plan) = b.build(1.0 / 200.0);
     let mut e = Engine::new(&scene, &plan);
     let (va, vb) = (1.0, -0.4);
-    e.add_particle(small, vec3(-2.6e-3, 0.0, 0.0), vec3(va, 0.0, 0.0), vec3(0.0, 0.0, 0.0));
-    e.add_particle(big, vec3(5.1e-3, 0.0, 0.0), vec3(vb, 0.0, 0.0), vec3(0.0, 0.0, 0.0));
+    e.add_particle(
+        small,
+        vec3(-2.6e-3, 0.0, 0.0),
+        vec3(va, 0.0, 0.0),
+        vec3(0.0, 0.0, 0.0),
+    );
+    e.add_particle(
+        big,
+        vec3(5.1e-3, 0.0, 0.0),
+        vec3(vb, 0.0, 0.0),
+        vec3(0.0, 0.0, 0.0),
+    );
     let momentum = |e: &Engine| e.state.mass[0] * e.state.v[0].x + e.state.mass[1] * e.state.v[1].x;
     let p0 = momentum(&e);
     let mut worst: Real = 0.0;
@@ -122,10 +155,23 @@ fn too_large_a_time_step_stops_with_a_diagnostic_naming_it() {
     let (scene, plan) = b.build(1.2);
     let mut e = Engine::new(&scene, &plan);
     // 5 m/s moves 0.55 mm (11 % of the diameter) per step: deep into the wall at once.
-    e.add_particle(t, vec3(0.0, 0.0, 2.55e-3), vec3(0.0, 0.0, -5.0), vec3(0.0, 0.0, 0.0));
-    let err = (0..1000).find_map(|_| e.step().err()).expect("the guard must stop this run");
+    e.add_particle(
+        t,
+        vec3(0.0, 0.0, 2.55e-3),
+        vec3(0.0, 0.0, -5.0),
+        vec3(0.0, 0.0, 0.0),
+    );
+    let err = (0..1000)
+        .find_map(|_| e.step().err())
+        .expect("the guard must stop this run");
     let text = format!("{} / {}", err.message, err.help.clone().unwrap_or_default());
     println!("{text}");
-    assert!(text.contains("particle 0") && text.contains("wall floor"), "{text}");
-    assert!(text.contains("t_n") && text.contains("timestep auto"), "{text}");
+    assert!(
+        text.contains("particle 0") && text.contains("wall floor"),
+        "{text}"
+    );
+    assert!(
+        text.contains("t_n") && text.contains("timestep auto"),
+        "{text}"
+    );
 }

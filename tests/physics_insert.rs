@@ -29,7 +29,10 @@ fn check_no_overlap(scene: &Scene, placed: &[(u16, Vec3)]) {
 
 #[test]
 fn too_small_a_region_is_reported_short_and_never_overlaps() {
-    let region = Region::Box(Aabb { lo: Vec3::zeros(), hi: vec3(0.02, 0.02, 0.02) });
+    let region = Region::Box(Aabb {
+        lo: Vec3::zeros(),
+        hi: vec3(0.02, 0.02, 0.02),
+    });
     let s = scene(region, Amount::Count(200));
     let err = place(&s, 0, &[], &[]).unwrap_err();
     println!("placed {} of {} in a 2 cm cube", err.placed, err.requested);
@@ -38,18 +41,39 @@ fn too_small_a_region_is_reported_short_and_never_overlaps() {
     // The engine keeps what fit and says so.
     let plan = demdeck::scene::plan::Plan::from_scene(&s);
     let mut e = Engine::new(&s, &plan);
-    assert_eq!(e.insert(0), Err(InsertShort { placed: err.placed, requested: 200 }));
-    let placed: Vec<(u16, Vec3)> = e.state.template.iter().copied().zip(e.state.x.iter().copied()).collect();
+    assert_eq!(
+        e.insert(0),
+        Err(InsertShort {
+            placed: err.placed,
+            requested: 200
+        })
+    );
+    let placed: Vec<(u16, Vec3)> = e
+        .state
+        .template
+        .iter()
+        .copied()
+        .zip(e.state.x.iter().copied())
+        .collect();
     check_no_overlap(&s, &placed);
     for &(t, x) in &placed {
         let r = s.templates[t as usize].radius;
-        assert!((0..3).all(|a| x[a] >= r && x[a] <= 0.02 - r), "sphere sticks out of the region: {x:?}");
+        assert!(
+            (0..3).all(|a| x[a] >= r && x[a] <= 0.02 - r),
+            "sphere sticks out of the region: {x:?}"
+        );
     }
 }
 
 #[test]
 fn placement_is_deterministic_mixed_by_mass_and_avoids_existing_particles() {
-    let region = Region::Cylinder { axis: 2, center: Vec3::zeros(), radius: 0.05, lo: 0.0, hi: 0.1 };
+    let region = Region::Cylinder {
+        axis: 2,
+        center: Vec3::zeros(),
+        radius: 0.05,
+        lo: 0.0,
+        hi: 0.1,
+    };
     let s = scene(region, Amount::Mass(0.05));
     let existing_x = vec![vec3(0.0, 0.0, 0.05), vec3(0.02, 0.0, 0.03)];
     let existing_r = vec![0.01, 0.01];
@@ -71,9 +95,18 @@ fn placement_is_deterministic_mixed_by_mass_and_avoids_existing_particles() {
         }
     }
     // Count split by number fraction f_i / m_i, summing exactly.
-    let c = scene(Region::Box(Aabb { lo: Vec3::zeros(), hi: vec3(0.2, 0.2, 0.2) }), Amount::Count(90));
+    let c = scene(
+        Region::Box(Aabb {
+            lo: Vec3::zeros(),
+            hi: vec3(0.2, 0.2, 0.2),
+        }),
+        Amount::Count(90),
+    );
     let p = place(&c, 0, &[], &[]).unwrap();
     let n5 = p.iter().filter(|p| p.0 == 0).count();
-    println!("count 90 by equal mass: {n5} x 5 mm, {} x 10 mm (expected 80 and 10)", p.len() - n5);
+    println!(
+        "count 90 by equal mass: {n5} x 5 mm, {} x 10 mm (expected 80 and 10)",
+        p.len() - n5
+    );
     assert_eq!((n5, p.len()), (80, 90));
 }

@@ -77,7 +77,11 @@ pub fn law<const TANG: bool, const ROLL: bool>(
     if ROLL {
         let w2 = w_rel.norm_squared();
         if w2 > 0.0 {
-            let load = if p.rolling_elastic { p.kn * delta } else { fn_abs };
+            let load = if p.rolling_elastic {
+                p.kn * delta
+            } else {
+                fn_abs
+            };
             let wn = w2.sqrt();
             // Constant directional torque, capped so that one step cannot reverse w_rel
             // (|dw_rel| = |M| dt / I_red <= |w_rel|): without the cap the torque flips sign

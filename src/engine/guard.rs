@@ -24,7 +24,10 @@ pub struct Culprit {
 
 fn head(c: &Culprit) -> String {
     let p = match &c.partner {
-        Some((name, ratio, _)) => format!(", touching {name} (overlap {:.1} % of the diameter)", 100.0 * ratio),
+        Some((name, ratio, _)) => format!(
+            ", touching {name} (overlap {:.1} % of the diameter)",
+            100.0 * ratio
+        ),
         None => ", touching nothing".to_string(),
     };
     format!(
@@ -46,7 +49,10 @@ fn dt_help(dt: Real, tn: Real) -> Option<String> {
 /// Overlap beyond [`MAX_OVERLAP`]. `at_setup` means the forces were evaluated right after
 /// an insertion, before any step.
 pub fn overlap(c: &Culprit, dt: Real, at_setup: bool) -> Diagnostic {
-    let (ratio, tn) = c.partner.as_ref().map_or((0.0, Real::INFINITY), |p| (p.1, p.2));
+    let (ratio, tn) = c
+        .partner
+        .as_ref()
+        .map_or((0.0, Real::INFINITY), |p| (p.1, p.2));
     let help = if at_setup {
         "particles inserted overlapping: check the insert region and the particles already there"
             .to_string()

@@ -27,7 +27,10 @@ pub fn place(
 ) -> Result<Vec<(TemplateId, Vec3)>, InsertShort> {
     let (placed, requested) = place_partial(scene, index, existing_x, existing_r);
     if placed.len() < requested {
-        Err(InsertShort { placed: placed.len(), requested })
+        Err(InsertShort {
+            placed: placed.len(),
+            requested,
+        })
     } else {
         Ok(placed)
     }
@@ -39,7 +42,11 @@ fn counts(scene: &Scene, index: usize) -> Vec<usize> {
     let ins = &scene.inserts[index];
     let mass = |t: TemplateId| scene.templates[t as usize].mass;
     match ins.amount {
-        Amount::Mass(m) => ins.mix.iter().map(|&(t, f)| (f * m / mass(t)).round() as usize).collect(),
+        Amount::Mass(m) => ins
+            .mix
+            .iter()
+            .map(|&(t, f)| (f * m / mass(t)).round() as usize)
+            .collect(),
         Amount::Count(n) => {
             let w: Vec<Real> = ins.mix.iter().map(|&(t, f)| f / mass(t)).collect();
             let sum: Real = w.iter().sum();
@@ -65,7 +72,13 @@ fn sample(region: &Region, r: Real, rng: &mut ChaCha8Rng) -> Option<Vec3> {
             uni(b.lo.y + r, b.hi.y - r)?,
             uni(b.lo.z + r, b.hi.z - r)?,
         )),
-        Region::Cylinder { axis, center, radius, lo, hi } => {
+        Region::Cylinder {
+            axis,
+            center,
+            radius,
+            lo,
+            hi,
+        } => {
             let s = uni(lo + r, hi - r)?;
             let rr = radius - r;
             if rr < 0.0 {
@@ -91,9 +104,8 @@ pub(crate) fn place_partial(
     existing_r: &[Real],
 ) -> (Vec<(TemplateId, Vec3)>, usize) {
     let ins = &scene.inserts[index];
-    let mut rng = ChaCha8Rng::seed_from_u64(
-        scene.seed ^ (index as u64 + 1).wrapping_mul(0x9E3779B97F4A7C15),
-    );
+    let mut rng =
+        ChaCha8Rng::seed_from_u64(scene.seed ^ (index as u64 + 1).wrapping_mul(0x9E3779B97F4A7C15));
     let mut order: Vec<TemplateId> = Vec::new();
     for (&(t, _), c) in ins.mix.iter().zip(counts(scene, index)) {
         order.extend(std::iter::repeat_n(t, c));
@@ -117,7 +129,9 @@ pub(crate) fn place_partial(
     'particles: for &t in &order {
         let r = radius(t);
         for _ in 0..ATTEMPTS {
-            let Some(x) = sample(&ins.region, r, &mut rng) else { break 'particles };
+            let Some(x) = sample(&ins.region, r, &mut rng) else {
+                break 'particles;
+            };
             let k = key(x);
             let mut free = true;
             'search: for dz in -1..=1 {
@@ -126,7 +140,10 @@ pub(crate) fn place_partial(
                         let Some(cell) = grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) else {
                             continue;
                         };
-                        if cell.iter().any(|&(y, ry)| (x - y).norm_squared() < (r + ry) * (r + ry)) {
+                        if cell
+                            .iter()
+                            .any(|&(y, ry)| (x - y).norm_squared() < (r + ry) * (r + ry))
+                        {
                             free = false;
                             break 'search;
                         }

@@ -9,9 +9,24 @@ use rayon::prelude::*;
 /// First half: v += dt/2 f/m; x += dt v; w += dt/2 T/I. Returns the largest squared
 /// displacement since the last neighbour build and the number of particles now outside
 /// the domain.
-pub fn initial(st: &mut State, x_build: &[Vec3], domain: &Aabb, dt: Real, min_len: usize) -> (Real, usize) {
+pub fn initial(
+    st: &mut State,
+    x_build: &[Vec3],
+    domain: &Aabb,
+    dt: Real,
+    min_len: usize,
+) -> (Real, usize) {
     let h = 0.5 * dt;
-    let State { x, v, w, f, torque, inv_mass, inv_inertia, .. } = st;
+    let State {
+        x,
+        v,
+        w,
+        f,
+        torque,
+        inv_mass,
+        inv_inertia,
+        ..
+    } = st;
     let (f, torque, inv_mass, inv_inertia) = (&*f, &*torque, &*inv_mass, &*inv_inertia);
     (x.par_iter_mut(), v.par_iter_mut(), w.par_iter_mut())
         .into_par_iter()
@@ -31,7 +46,16 @@ pub fn initial(st: &mut State, x_build: &[Vec3], domain: &Aabb, dt: Real, min_le
 /// velocity is not finite or whose speed exceeds `max_speed`.
 pub fn final_(st: &mut State, dt: Real, max_speed: Real, min_len: usize) -> Option<usize> {
     let h = 0.5 * dt;
-    let State { x, v, w, f, torque, inv_mass, inv_inertia, .. } = st;
+    let State {
+        x,
+        v,
+        w,
+        f,
+        torque,
+        inv_mass,
+        inv_inertia,
+        ..
+    } = st;
     let (x, f, torque, inv_mass, inv_inertia) = (&*x, &*f, &*torque, &*inv_mass, &*inv_inertia);
     let limit2 = max_speed * max_speed;
     (v.par_iter_mut(), w.par_iter_mut())

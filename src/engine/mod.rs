@@ -38,6 +38,7 @@ const PAR_PAIRS: usize = 1024;
 const PAR_PARTICLES: usize = 512;
 
 /// A running simulation of one scene.
+#[derive(Clone)]
 pub struct Engine<'a> {
     pub state: State,
     scene: &'a Scene,
@@ -108,7 +109,10 @@ impl<'a> Engine<'a> {
             self.add_particle(t, x, v, Vec3::zeros());
         }
         if placed.len() < requested {
-            Err(InsertShort { placed: placed.len(), requested })
+            Err(InsertShort {
+                placed: placed.len(),
+                requested,
+            })
         } else {
             Ok(placed.len())
         }
@@ -120,7 +124,8 @@ impl<'a> Engine<'a> {
         self.next_id += 1;
         let tpl = &self.scene.templates[template as usize];
         self.state.push(id, template, tpl, x, v, w);
-        self.wall_hist.extend(std::iter::repeat_n(Vec3::zeros(), self.n_facets));
+        self.wall_hist
+            .extend(std::iter::repeat_n(Vec3::zeros(), self.n_facets));
         self.wall_touch.push(false);
         self.x_build.push(x);
         self.need_rebuild = true;
@@ -143,7 +148,9 @@ impl<'a> Engine<'a> {
     pub fn kinetic_energy(&self) -> Real {
         let s = &self.state;
         (0..s.len())
-            .map(|i| 0.5 * (s.mass[i] * s.v[i].norm_squared() + s.w[i].norm_squared() / s.inv_inertia[i]))
+            .map(|i| {
+                0.5 * (s.mass[i] * s.v[i].norm_squared() + s.w[i].norm_squared() / s.inv_inertia[i])
+            })
             .sum()
     }
 
@@ -153,7 +160,7 @@ impl<'a> Engine<'a> {
         let s = &self.state;
         let g = self.scene.gravity;
         let mut e: Real = (0..s.len()).map(|i| -s.mass[i] * g.dot(&s.x[i])).sum();
-        for k in 0..self.nl.len() {
+        for k in 0..self.nl.n_pairs() {
             let (i, j) = (self.nl.pi[k] as usize, self.nl.pj[k] as usize);
             let delta = s.radius[i] + s.radius[j] - (s.x[i] - s.x[j]).norm();
             if let (true, Some(p)) = (delta > 0.0, self.plan.pair(s.template[i], s.template[j])) {
@@ -183,10 +190,16 @@ impl<'a> Engine<'a> {
     }
 
     /// Calls `f(wall index, params, overlap)` for each wall facet particle `i` overlaps.
-    fn for_wall_contact(&self, i: usize, mut f: impl FnMut(usize, &crate::scene::PairParams, Real)) {
+    fn for_wall_contact(
+        &self,
+        i: usize,
+        mut f: impl FnMut(usize, &crate::scene::PairParams, Real),
+    ) {
         let s = &self.state;
         for (w, wall) in self.walls.iter().enumerate() {
-            let Some(p) = self.plan.wall(s.template[i], w) else { continue };
+            let Some(p) = self.plan.wall(s.template[i], w) else {
+                continue;
+            };
             for k in 0..wall.n_facets() {
                 let d = wall.facet(k, s.x[i]).0;
                 if d < s.radius[i] {
@@ -218,10 +231,24 @@ impl<'a> Engine<'a> {
             }
         }
         self.for_wall_contact(i, |w, p, delta| {
-            let name = self.scene.walls.get_index(w).map_or("?", |(n, _)| n.as_str());
-            consider(&|| format!("wall {name}"), delta / (2.0 * s.radius[i]), p.tn);
+            let name = self
+                .scene
+                .walls
+                .get_index(w)
+                .map_or("?", |(n, _)| n.as_str());
+            consider(
+                &|| format!("wall {name}"),
+                delta / (2.0 * s.radius[i]),
+                p.tn,
+            );
         });
-        guard::Culprit { time, id: s.id[i], x: s.x[i], v: s.v[i], partner }
+        guard::Culprit {
+            time,
+            id: s.id[i],
+            x: s.x[i],
+            v: s.v[i],
+            partner,
+        }
     }
 }
 

@@ -3,15 +3,15 @@
 //! deterministic per-particle accumulation, and tangential history carried across builds.
 
 use crate::math::{Real, Vec3};
-use crate::scene::plan::Plan;
 use crate::scene::TemplateId;
+use crate::scene::plan::Plan;
 use rayon::prelude::*;
 
 /// Particles per parallel block of the list build.
 const BLOCK: usize = 256;
 
 /// Half neighbour lists in compressed rows, one slot per pair.
-#[derive(Default)]
+#[derive(Clone, Default)]
 pub struct NeighborList {
     /// Pairs of particle i are slots `start[i]..start[i + 1]`.
     pub start: Vec<u32>,
@@ -49,7 +49,7 @@ impl Grid {
 }
 
 impl NeighborList {
-    pub fn len(&self) -> usize {
+    pub fn n_pairs(&self) -> usize {
         self.pj.len()
     }
 
@@ -136,7 +136,10 @@ impl NeighborList {
     /// Counting sort of the particles into cells of size >= 2 r_max + skin.
     fn bin(&mut self, x: &[Vec3], r: &[Real], skin: Real) -> Grid {
         let n = x.len();
-        let (mut lo, mut hi) = (Vec3::repeat(Real::INFINITY), Vec3::repeat(Real::NEG_INFINITY));
+        let (mut lo, mut hi) = (
+            Vec3::repeat(Real::INFINITY),
+            Vec3::repeat(Real::NEG_INFINITY),
+        );
         for p in x {
             lo = lo.inf(p);
             hi = hi.sup(p);
@@ -158,10 +161,15 @@ impl NeighborList {
             cell *= 1.5;
         };
         // Cells at least `cell` wide: the last cell absorbs the remainder.
-        let grid = Grid { lo, inv: 1.0 / cell, dims };
+        let grid = Grid {
+            lo,
+            inv: 1.0 / cell,
+            dims,
+        };
         let ncell = dims[0] * dims[1] * dims[2];
         self.cell_of.clear();
-        self.cell_of.extend(x.iter().map(|&p| grid.index(grid.coords(p)) as u32));
+        self.cell_of
+            .extend(x.iter().map(|&p| grid.index(grid.coords(p)) as u32));
         self.cell_start.clear();
         self.cell_start.resize(ncell + 1, 0);
         for &c in &self.cell_of {

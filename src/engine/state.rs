@@ -1,7 +1,7 @@
 //! Particle state as structure of arrays, indexed by particle (not by id).
 
 use crate::math::{Real, Vec3};
-use crate::scene::{TemplateId, Template};
+use crate::scene::{Template, TemplateId};
 
 /// Per-particle arrays; all have the same length.
 #[derive(Clone, Debug, Default)]
@@ -27,7 +27,15 @@ impl State {
         self.x.is_empty()
     }
 
-    pub(crate) fn push(&mut self, id: u64, t: TemplateId, tpl: &Template, x: Vec3, v: Vec3, w: Vec3) {
+    pub(crate) fn push(
+        &mut self,
+        id: u64,
+        t: TemplateId,
+        tpl: &Template,
+        x: Vec3,
+        v: Vec3,
+        w: Vec3,
+    ) {
         self.id.push(id);
         self.template.push(t);
         self.radius.push(tpl.radius);

@@ -17,17 +17,30 @@ struct Worst {
 }
 
 impl Worst {
-    const NONE: Worst = Worst { count: 0, ratio: 0.0, at: usize::MAX };
+    const NONE: Worst = Worst {
+        count: 0,
+        ratio: 0.0,
+        at: usize::MAX,
+    };
     /// Associative and commutative (ties go to the lower index), so the result does not
     /// depend on how rayon splits the work.
     fn merge(a: Worst, b: Worst) -> Worst {
-        let pick = if b.ratio > a.ratio || (b.ratio == a.ratio && b.at < a.at) { b } else { a };
-        Worst { count: a.count + b.count, ..pick }
+        let pick = if b.ratio > a.ratio || (b.ratio == a.ratio && b.at < a.at) {
+            b
+        } else {
+            a
+        };
+        Worst {
+            count: a.count + b.count,
+            ..pick
+        }
     }
 }
 
 impl Engine<'_> {
     /// Advance one time step.
+    // The error type is the project's `Diagnostic` by contract; it is built only on failure.
+    #[allow(clippy::result_large_err)]
     pub fn step(&mut self) -> Result<(), Diagnostic> {
         // LIGGGHTS's order (Verlet::run with nve/sphere, pair gran, wall/gran, gravity):
         // initial_integrate -> neighbour check/rebuild -> force clear -> pair -> walls ->
@@ -41,7 +54,8 @@ impl Engine<'_> {
         let t = Instant::now();
         let (ml, par) = min_len(self.state.len(), PAR_PARTICLES);
         self.counters.parallel_passes += par as u64;
-        let (disp2, out) = integrate::initial(&mut self.state, &self.x_build, &self.scene.domain, dt, ml);
+        let (disp2, out) =
+            integrate::initial(&mut self.state, &self.x_build, &self.scene.domain, dt, ml);
         self.counters.integrate += t.elapsed();
         let half_skin = 0.5 * self.scene.skin;
         if out > 0 {
@@ -57,7 +71,11 @@ impl Engine<'_> {
         self.counters.integrate += t.elapsed();
         self.steps += 1;
         match bad {
-            Some(i) => Err(guard::blowup(&self.culprit(i, self.time()), dt, self.plan.tn_min)),
+            Some(i) => Err(guard::blowup(
+                &self.culprit(i, self.time()),
+                dt,
+                self.plan.tn_min,
+            )),
             None => Ok(()),
         }
     }
@@ -89,7 +107,14 @@ impl Engine<'_> {
     fn rebuild(&mut self, remap: Option<&[u32]>) {
         let t = Instant::now();
         let s = &self.state;
-        self.nl.rebuild(&s.x, &s.radius, &s.template, self.plan, self.scene.skin, remap);
+        self.nl.rebuild(
+            &s.x,
+            &s.radius,
+            &s.template,
+            self.plan,
+            self.scene.skin,
+            remap,
+        );
         self.x_build.copy_from_slice(&s.x);
         self.need_rebuild = false;
         self.counters.builds += 1;
@@ -98,6 +123,7 @@ impl Engine<'_> {
 
     /// Clear and evaluate all forces: pairs, walls, gravity; then the overlap guard.
     /// `hist_dt` is the history advance (0 at setup), `time` the time for diagnostics.
+    #[allow(clippy::result_large_err)]
     fn forces(&mut self, hist_dt: Real, at_setup: bool, time: Real) -> Result<(), Diagnostic> {
         if self.need_rebuild {
             self.rebuild(None);
@@ -122,15 +148,23 @@ impl Engine<'_> {
         self.contacts = pw.count + ww.count;
         self.max_overlap = pw.ratio.max(ww.ratio);
         if self.max_overlap > guard::MAX_OVERLAP {
-            let i = if pw.ratio >= ww.ratio { self.nl.pi[pw.at] as usize } else { ww.at };
-            return Err(guard::overlap(&self.culprit(i, time), self.plan.dt, at_setup));
+            let i = if pw.ratio >= ww.ratio {
+                self.nl.pi[pw.at] as usize
+            } else {
+                ww.at
+            };
+            return Err(guard::overlap(
+                &self.culprit(i, time),
+                self.plan.dt,
+                at_setup,
+            ));
         }
         Ok(())
     }
 
     /// The pair kernel over all list slots, into the per-slot force buffer.
     fn pairs<const T: bool, const R: bool>(&mut self, hist_dt: Real) -> Worst {
-        let n = self.nl.len();
+        let n = self.nl.n_pairs();
         self.pair_out.resize(n, PairForce::default());
         let (ml, par) = min_len(n, PAR_PAIRS);
         self.counters.parallel_passes += par as u64;
@@ -167,7 +201,11 @@ impl Engine<'_> {
                     Some((delta, pf)) => {
                         *o = pf;
                         let ratio = delta / (2.0 * s.radius[i].min(s.radius[j]));
-                        Worst { count: 1, ratio, at: k }
+                        Worst {
+                            count: 1,
+                            ratio,
+                            at: k,
+                        }
                     }
                 }
             })
@@ -208,8 +246,20 @@ impl Engine<'_> {
         let (plan, g, nf) = (self.plan, self.scene.gravity, self.n_facets);
         let dt = plan.dt;
         let wall_geoms = &self.walls;
-        let State { x, v, w, f, torque, radius, template, mass, inv_inertia, .. } = &mut self.state;
-        let (x, v, w, radius, template, mass, inv_inertia) = (&*x, &*v, &*w, &*radius, &*template, &*mass, &*inv_inertia);
+        let State {
+            x,
+            v,
+            w,
+            f,
+            torque,
+            radius,
+            template,
+            mass,
+            inv_inertia,
+            ..
+        } = &mut self.state;
+        let (x, v, w, radius, template, mass, inv_inertia) =
+            (&*x, &*v, &*w, &*radius, &*template, &*mass, &*inv_inertia);
         (
             f.par_iter_mut(),
             torque.par_iter_mut(),
@@ -223,7 +273,9 @@ impl Engine<'_> {
                 let mut worst = Worst::NONE;
                 let r = radius[i];
                 for (wi, wall) in wall_geoms.iter().enumerate() {
-                    let Some(p) = plan.wall(template[i], wi) else { continue };
+                    let Some(p) = plan.wall(template[i], wi) else {
+                        continue;
+                    };
                     for k in 0..wall.n_facets() {
                         let h = &mut row[wall.facet0 + k];
                         let (d, n) = wall.facet(k, x[i]);
@@ -232,10 +284,18 @@ impl Engine<'_> {
                             continue;
                         }
                         let body = (x[i], v[i], w[i], r, inv_inertia[i]);
-                        let (fw, tw) = walls::wall_contact::<T, R>(p, wall, (d, n), body, h, hist_dt, dt);
+                        let (fw, tw) =
+                            walls::wall_contact::<T, R>(p, wall, (d, n), body, h, hist_dt, dt);
                         *f += fw;
                         *t += tw;
-                        worst = Worst::merge(worst, Worst { count: 1, ratio: (r - d) / (2.0 * r), at: i });
+                        worst = Worst::merge(
+                            worst,
+                            Worst {
+                                count: 1,
+                                ratio: (r - d) / (2.0 * r),
+                                at: i,
+                            },
+                        );
                     }
                 }
                 *touch = worst.count > 0;

@@ -13,23 +13,57 @@ pub struct WallGeom {
     pub facet0: usize,
 }
 
+// A scene has a handful of walls: size per wall does not matter, one indirection less does.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug)]
 enum Geom {
-    Plane { p: Vec3, n: Vec3 },
-    Cyl { axis: usize, c: Vec3, r: Real, lo: Real, hi: Real, inside: bool },
-    Box { lo: Vec3, hi: Vec3 },
+    Plane {
+        p: Vec3,
+        n: Vec3,
+    },
+    Cyl {
+        axis: usize,
+        c: Vec3,
+        r: Real,
+        lo: Real,
+        hi: Real,
+        inside: bool,
+    },
+    /// Six inward planes (point, normal); a dot product each avoids per-axis indexing.
+    Box([(Vec3, Vec3); 6]),
 }
 
 impl WallGeom {
     pub fn new(shape: &WallShape, facet0: usize) -> Self {
         let shape = match *shape {
-            WallShape::Plane { point, normal } => Geom::Plane { p: point, n: normal.normalize() },
-            WallShape::Cylinder { axis, center, radius, lo, hi, side } => {
+            WallShape::Plane { point, normal } => Geom::Plane {
+                p: point,
+                n: normal.normalize(),
+            },
+            WallShape::Cylinder {
+                axis,
+                center,
+                radius,
+                lo,
+                hi,
+                side,
+            } => {
                 let mut c = center;
                 c[axis] = 0.0;
-                Geom::Cyl { axis, c, r: radius, lo, hi, inside: side == Side::Inside }
+                Geom::Cyl {
+                    axis,
+                    c,
+                    r: radius,
+                    lo,
+                    hi,
+                    inside: side == Side::Inside,
+                }
             }
-            WallShape::Box(b) => Geom::Box { lo: b.lo, hi: b.hi },
+            WallShape::Box(b) => Geom::Box(std::array::from_fn(|k| {
+                let mut n = Vec3::zeros();
+                n[k / 2] = if k % 2 == 0 { 1.0 } else { -1.0 };
+                (if k % 2 == 0 { b.lo } else { b.hi }, n)
+            })),
         };
         WallGeom { shape, facet0 }
     }
@@ -47,7 +81,14 @@ impl WallGeom {
     pub fn facet(&self, k: usize, x: Vec3) -> (Real, Vec3) {
         match self.shape {
             Geom::Plane { p, n } => ((x - p).dot(&n), n),
-            Geom::Cyl { axis, c, r, lo, hi, inside } => {
+            Geom::Cyl {
+                axis,
+                c,
+                r,
+                lo,
+                hi,
+                inside,
+            } => {
                 if x[axis] < lo || x[axis] > hi {
                     return (Real::INFINITY, Vec3::zeros());
                 }
@@ -62,16 +103,9 @@ impl WallGeom {
                 let u = rho / d;
                 if inside { (r - d, -u) } else { (d - r, u) }
             }
-            Geom::Box { lo, hi } => {
-                let a = k / 2;
-                let mut n = Vec3::zeros();
-                if k % 2 == 0 {
-                    n[a] = 1.0;
-                    (x[a] - lo[a], n)
-                } else {
-                    n[a] = -1.0;
-                    (hi[a] - x[a], n)
-                }
+            Geom::Box(ref planes) => {
+                let (p, n) = planes[k];
+                ((x - p).dot(&n), n)
             }
         }
     }

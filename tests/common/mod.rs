@@ -16,7 +16,15 @@ use std::f64::consts::PI;
 pub const POM_DENSITY: Real = 9.3593e-5 / (4.0 / 3.0 * PI * 2.5e-3 * 2.5e-3 * 2.5e-3);
 
 pub fn law(kn: Real, en: Real, mu: Real, muroll: Real) -> PairLaw {
-    PairLaw { kn, en, mu, muroll, limit_force: false, rolling_elastic: false, span: Span::default() }
+    PairLaw {
+        kn,
+        en,
+        mu,
+        muroll,
+        limit_force: false,
+        rolling_elastic: false,
+        span: Span::default(),
+    }
 }
 
 pub struct SceneBuilder {
@@ -30,7 +38,10 @@ impl SceneBuilder {
             scene: Scene {
                 title: "test".into(),
                 seed: 1,
-                domain: Aabb { lo: vec3(-1.0, -1.0, -1.0), hi: vec3(1.0, 1.0, 1.0) },
+                domain: Aabb {
+                    lo: vec3(-1.0, -1.0, -1.0),
+                    hi: vec3(1.0, 1.0, 1.0),
+                },
                 gravity: Vec3::zeros(),
                 materials: IndexMap::new(),
                 contacts: ContactTable::new(0),
@@ -53,7 +64,13 @@ impl SceneBuilder {
 
     /// A material with the POM elastic constants of Table 1 and the given density.
     pub fn material(&mut self, name: &str, density: Real) -> MaterialId {
-        let m = Material { name: name.into(), density, youngs: 2.84e9, poisson: 0.35, span: Span::default() };
+        let m = Material {
+            name: name.into(),
+            density,
+            youngs: 2.84e9,
+            poisson: 0.35,
+            span: Span::default(),
+        };
         self.scene.materials.insert(name.into(), m);
         (self.scene.materials.len() - 1) as MaterialId
     }
@@ -79,12 +96,23 @@ impl SceneBuilder {
     }
 
     pub fn wall(&mut self, name: &str, shape: WallShape, material: MaterialId) -> &mut Self {
-        let w = Wall { name: name.into(), shape, material, span: Span::default() };
+        let w = Wall {
+            name: name.into(),
+            shape,
+            material,
+            span: Span::default(),
+        };
         self.scene.walls.insert(name.into(), w);
         self
     }
 
-    pub fn insert(&mut self, region: Region, mix: Vec<(TemplateId, Real)>, amount: Amount, velocity: Vec3) -> usize {
+    pub fn insert(
+        &mut self,
+        region: Region,
+        mix: Vec<(TemplateId, Real)>,
+        amount: Amount,
+        velocity: Vec3,
+    ) -> usize {
         self.scene.inserts.push(Insert {
             name: format!("insert{}", self.scene.inserts.len()),
             region,
@@ -129,7 +157,10 @@ impl SceneBuilder {
 }
 
 pub fn floor() -> WallShape {
-    WallShape::Plane { point: Vec3::zeros(), normal: vec3(0.0, 0.0, 1.0) }
+    WallShape::Plane {
+        point: Vec3::zeros(),
+        normal: vec3(0.0, 0.0, 1.0),
+    }
 }
 
 /// Relative deviation, for printing and asserting.
