@@ -1,6 +1,7 @@
 //! Throughput: a settled bed of 5 mm POM spheres in a box (paper contact parameters), timed
-//! over N steps with 1 and 2 threads. `BENCH_N` (default 2000) sets the particle count,
-//! `BENCH_STEPS` (default 4000) the timed steps.
+//! over N steps with 1 and 2 threads. The particle count is the first numeric argument
+//! (`cargo bench --bench throughput -- 20000`) or `BENCH_N` (default 2000); `BENCH_STEPS`
+//! (default 4000) sets the timed steps.
 
 use demdeck::deck::Span;
 use demdeck::engine::Engine;
@@ -114,7 +115,9 @@ fn bed(n: usize) -> Scene {
 }
 
 fn main() {
-    let n = env("BENCH_N", 2000);
+    // cargo passes `--bench` to harness-less benches: take the first numeric argument.
+    let arg = std::env::args().skip(1).find_map(|a| a.parse().ok());
+    let n = arg.unwrap_or_else(|| env("BENCH_N", 2000));
     let steps = env("BENCH_STEPS", 4000);
     let scene = bed(n);
     let plan = Plan::from_scene(&scene);
