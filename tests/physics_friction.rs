@@ -128,11 +128,11 @@ fn stopped_sphere_does_not_gain_spin_from_rolling_friction() {
         e.state.w[0].norm()
     );
     assert!(
-        ke_max <= ke.max(1e-15),
+        ke_max <= ke.max(1e-24),
         "rolling friction injected energy: {ke} -> {ke_max} J"
     );
     assert!(
-        e.state.w[0].norm() < 1e-3,
+        e.state.w[0].norm() < 1e-8,
         "spin chatter {} rad/s",
         e.state.w[0].norm()
     );

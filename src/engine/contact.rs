@@ -82,12 +82,12 @@ pub fn law<const TANG: bool, const ROLL: bool>(
             } else {
                 fn_abs
             };
-            let wn = w2.sqrt();
-            // Constant directional torque, capped so that one step cannot reverse w_rel
-            // (|dw_rel| = |M| dt / I_red <= |w_rel|): without the cap the torque flips sign
-            // every step once rolling has stopped and pumps energy into spin chatter.
-            let mag = (p.muroll * load).min(wn * i_red / dt);
-            m_roll = w_rel * (-mag / wn);
+            // Constant directional torque M = mu_roll load w_rel/|w_rel|, capped so that one
+            // step cannot reverse w_rel (|dw_rel| = |M| dt / I_red <= |w_rel|): without the
+            // cap the torque flips sign every step once rolling has stopped and pumps energy
+            // into spin chatter. As a factor on w_rel: min(mu_roll load / |w_rel|, I_red/dt).
+            let factor = (p.muroll * load / w2.sqrt()).min(i_red / dt);
+            m_roll = w_rel * -factor;
         }
     }
     LawOut {
@@ -120,7 +120,7 @@ pub fn pair<const TANG: bool, const ROLL: bool>(
         return None;
     }
     let dist = dist2.sqrt();
-    let n = d / dist;
+    let n = d * (1.0 / dist);
     let delta = rs - dist;
     // Lever arms from each centre to the contact point, the middle of the overlap
     // (r - delta/2 along the normal), as LIGGGHTS does.
