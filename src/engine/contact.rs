@@ -3,8 +3,10 @@
 //! directional torque rolling friction. Tangential and rolling parts are compile-time
 //! branches (`TANG`, `ROLL`), chosen once per scene from the plan.
 
+use super::state::State;
 use crate::math::{Real, Vec3};
 use crate::scene::PairParams;
+use crate::scene::plan::Plan;
 
 /// Force and torques of one particle-particle contact: `f` and `ti` act on i, `-f` and
 /// `tj` on j.
@@ -97,36 +99,39 @@ pub fn law<const TANG: bool, const ROLL: bool>(
     }
 }
 
-/// One particle-particle contact. Returns the overlap and the force, or `None` (and a
-/// cleared history) when the spheres do not touch.
+/// Contact of particles `i` and `j`. Returns the overlap and the force, or `None` (and a
+/// cleared history) when they do not touch or their templates have no law. Only positions
+/// and radii are read before the touch test.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 pub fn pair<const TANG: bool, const ROLL: bool>(
-    p: &PairParams,
-    (xi, xj): (Vec3, Vec3),
-    (vi, vj): (Vec3, Vec3),
-    (wi, wj): (Vec3, Vec3),
-    (ri, rj): (Real, Real),
-    (inv_ii, inv_ij): (Real, Real),
+    plan: &Plan,
+    s: &State,
+    (i, j): (usize, usize),
     hist: &mut Vec3,
     hist_dt: Real,
     dt: Real,
 ) -> Option<(Real, PairForce)> {
-    let d = xi - xj;
+    let d = s.x[i] - s.x[j];
     let dist2 = d.norm_squared();
+    let (ri, rj) = (s.radius[i], s.radius[j]);
     let rs = ri + rj;
-    if dist2 >= rs * rs {
-        *hist = Vec3::zeros();
-        return None;
-    }
+    // Lists hold only pairs with a law, so the lookup does not fail in practice.
+    let p = match plan.pair(s.template[i], s.template[j]) {
+        Some(p) if dist2 < rs * rs => p,
+        _ => {
+            *hist = Vec3::zeros();
+            return None;
+        }
+    };
     let dist = dist2.sqrt();
     let n = d * (1.0 / dist);
     let delta = rs - dist;
     // Lever arms from each centre to the contact point, the middle of the overlap
     // (r - delta/2 along the normal), as LIGGGHTS does.
     let (ci, cj) = (ri - 0.5 * delta, rj - 0.5 * delta);
-    let v_rel = vi - vj - (ci * wi + cj * wj).cross(&n);
-    let i_red = 1.0 / (inv_ii + inv_ij);
+    let (wi, wj) = (s.w[i], s.w[j]);
+    let v_rel = s.v[i] - s.v[j] - (ci * wi + cj * wj).cross(&n);
+    let i_red = 1.0 / (s.inv_inertia[i] + s.inv_inertia[j]);
     let o = law::<TANG, ROLL>(p, delta, n, v_rel, wi - wj, i_red, hist, hist_dt, dt);
     let nxft = n.cross(&o.ft);
     Some((

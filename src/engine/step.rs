@@ -177,22 +177,7 @@ impl Engine<'_> {
             .with_min_len(ml)
             .map(|(k, (h, o))| {
                 let (i, j) = (pi[k] as usize, pj[k] as usize);
-                // Lists hold only pairs with a law; `None` cannot occur but costs nothing.
-                let Some(p) = plan.pair(s.template[i], s.template[j]) else {
-                    *o = PairForce::default();
-                    return Worst::NONE;
-                };
-                let c = contact::pair::<T, R>(
-                    p,
-                    (s.x[i], s.x[j]),
-                    (s.v[i], s.v[j]),
-                    (s.w[i], s.w[j]),
-                    (s.radius[i], s.radius[j]),
-                    (s.inv_inertia[i], s.inv_inertia[j]),
-                    h,
-                    hist_dt,
-                    dt,
-                );
+                let c = contact::pair::<T, R>(plan, s, (i, j), h, hist_dt, dt);
                 match c {
                     None => {
                         *o = PairForce::default();
