@@ -237,3 +237,76 @@ impl NeighborList {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::PairParams;
+    use rand::{RngExt, SeedableRng};
+
+    fn plan() -> Plan {
+        Plan {
+            rolling: false,
+            tangential: true,
+            n_types: 1,
+            pair: vec![Some(PairParams::default())],
+            n_walls: 0,
+            wall: Vec::new(),
+            tn_min: 1.0,
+            dt: 1.0,
+            notes: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn lists_match_brute_force_and_carry_history_through_removal() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let n = 3000;
+        let x: Vec<Vec3> = (0..n)
+            .map(|_| Vec3::new(rng.random(), rng.random(), 0.05 * rng.random::<Real>()))
+            .collect();
+        let r: Vec<Real> = (0..n)
+            .map(|_| 0.005 + 0.01 * rng.random::<Real>())
+            .collect();
+        let t = vec![0; n];
+        let skin = 0.002;
+        let mut nl = NeighborList::default();
+        nl.rebuild(&x, &r, &t, &plan(), skin, None);
+        let mut expected = Vec::new();
+        for i in 0..n {
+            for j in i + 1..n {
+                if (x[i] - x[j]).norm() < r[i] + r[j] + skin {
+                    expected.push((i as u32, j as u32));
+                }
+            }
+        }
+        let got: Vec<(u32, u32)> = nl.pi.iter().copied().zip(nl.pj.iter().copied()).collect();
+        assert_eq!(
+            got, expected,
+            "half lists must hold exactly the pairs within the cutoff"
+        );
+        for j in 0..n {
+            for &k in &nl.tpair[nl.tstart[j] as usize..nl.tstart[j + 1] as usize] {
+                assert_eq!(nl.pj[k as usize] as usize, j);
+            }
+        }
+        // Tag every pair's history with its ids, remove every third particle, rebuild.
+        for k in 0..nl.n_pairs() {
+            nl.hist[k] = Vec3::new(nl.pi[k] as Real, nl.pj[k] as Real, 1.0);
+        }
+        let keep: Vec<bool> = (0..n).map(|i| i % 3 != 0).collect();
+        let old: Vec<usize> = (0..n).filter(|&i| keep[i]).collect();
+        let mut map = vec![u32::MAX; n];
+        for (new, &o) in old.iter().enumerate() {
+            map[o] = new as u32;
+        }
+        let x2: Vec<Vec3> = old.iter().map(|&i| x[i]).collect();
+        let r2: Vec<Real> = old.iter().map(|&i| r[i]).collect();
+        nl.rebuild(&x2, &r2, &t[..old.len()], &plan(), skin, Some(&map));
+        assert!(nl.n_pairs() > 1000);
+        for k in 0..nl.n_pairs() {
+            let (i, j) = (old[nl.pi[k] as usize], old[nl.pj[k] as usize]);
+            assert_eq!(nl.hist[k], Vec3::new(i as Real, j as Real, 1.0));
+        }
+    }
+}
