@@ -60,11 +60,11 @@ fn bed(n: usize) -> Scene {
         span: Span::default(),
     };
     templates.insert("d5".into(), t);
-    // Footprint for a settled bed about 20 diameters deep; pour from a column 3x as high.
+    // Footprint for a settled bed about 20 diameters deep; pour from a column 2.5x as high.
     let side = (n as Real * 4.0 / 3.0 * PI * r.powi(3) / 0.6 / 0.1)
         .sqrt()
         .max(0.03);
-    let height = 3.0 * n as Real * 4.0 / 3.0 * PI * r.powi(3) / 0.6 / (side * side);
+    let height = 2.5 * n as Real * 4.0 / 3.0 * PI * r.powi(3) / 0.6 / (side * side);
     let bx = Aabb {
         lo: vec3(0.0, 0.0, 0.0),
         hi: vec3(side, side, height + 0.01),
