@@ -175,3 +175,69 @@ fn too_large_a_time_step_stops_with_a_diagnostic_naming_it() {
         "{text}"
     );
 }
+
+/// Rebound ratio of a sphere sent along +x at 1 m/s against `shape` (no gravity), or
+/// `None` if it never touches within 20 ms.
+fn bounce(
+    shape: demdeck::scene::WallShape,
+    x0: demdeck::math::Vec3,
+    limit_force: bool,
+) -> Option<Real> {
+    let mut b = SceneBuilder::new();
+    let pom = b.material("pom", POM_DENSITY);
+    let steel = b.material("steel", 7850.0);
+    let mut l = law(1e5, 0.5, 0.0, 0.0);
+    l.limit_force = limit_force;
+    b.contact(pom, steel, l);
+    let t = b.sphere("s", 2.5e-3, pom);
+    b.wall("w", shape, steel);
+    let (scene, plan) = b.build(1.0 / 200.0);
+    let mut e = Engine::new(&scene, &plan);
+    e.add_particle(t, x0, vec3(1.0, 0.0, 0.0), vec3(0.0, 0.0, 0.0));
+    let mut touched = false;
+    while e.time() < 0.02 {
+        e.step().unwrap();
+        touched |= e.touches_wall(0);
+        if touched && !e.touches_wall(0) {
+            return Some(-e.state.v[0].x);
+        }
+    }
+    None
+}
+
+#[test]
+fn cylinder_walls_reflect_inside_and_outside_within_their_extent_and_limit_force_raises_e() {
+    use demdeck::math::Vec3;
+    use demdeck::scene::{Side, WallShape};
+    let cyl = |side| WallShape::Cylinder {
+        axis: 2,
+        center: Vec3::zeros(),
+        radius: 0.01,
+        lo: -0.01,
+        hi: 0.01,
+        side,
+    };
+    let inside = bounce(cyl(Side::Inside), vec3(0.005, 0.0, 0.0), false).expect("inside wall");
+    let outside = bounce(cyl(Side::Outside), vec3(-0.015, 0.0, 0.0), false).expect("outside wall");
+    let beyond = bounce(cyl(Side::Inside), vec3(0.005, 0.0, 0.012), false);
+    let clamped = bounce(floor_x(), vec3(-0.005, 0.0, 0.0), true).expect("plane");
+    let plain = bounce(floor_x(), vec3(-0.005, 0.0, 0.0), false).expect("plane");
+    println!(
+        "e_n 0.5: cylinder inside {inside:.4}, outside {outside:.4}, beyond the extent {beyond:?}; \
+         plane with limit_force {clamped:.4} vs plain dashpot {plain:.4}"
+    );
+    assert!(rel(inside, 0.5) < 5e-3 && rel(outside, 0.5) < 5e-3 && rel(plain, 0.5) < 5e-3);
+    assert!(beyond.is_none(), "a cylinder has no contact beyond lo..hi");
+    assert!(
+        clamped > plain + 0.01,
+        "clamping the attractive dashpot force raises the restitution"
+    );
+}
+
+/// A plane at x = 0 facing -x (particles on the negative side).
+fn floor_x() -> demdeck::scene::WallShape {
+    demdeck::scene::WallShape::Plane {
+        point: vec3(0.0, 0.0, 0.0),
+        normal: vec3(-1.0, 0.0, 0.0),
+    }
+}
