@@ -33,11 +33,12 @@ use neighbor::NeighborList;
 use walls::WallGeom;
 
 /// Smallest number of pair slots per rayon task.
-const PAR_PAIRS: usize = 256;
+const PAR_PAIRS: usize = 1024;
 /// Smallest number of particles per rayon task.
 const PAR_PARTICLES: usize = 512;
 
 /// A running simulation of one scene.
+#[derive(Clone)]
 pub struct Engine<'a> {
     pub state: State,
     scene: &'a Scene,
@@ -159,7 +160,7 @@ impl<'a> Engine<'a> {
         let s = &self.state;
         let g = self.scene.gravity;
         let mut e: Real = (0..s.len()).map(|i| -s.mass[i] * g.dot(&s.x[i])).sum();
-        for k in 0..self.nl.len() {
+        for k in 0..self.nl.n_pairs() {
             let (i, j) = (self.nl.pi[k] as usize, self.nl.pj[k] as usize);
             let delta = s.radius[i] + s.radius[j] - (s.x[i] - s.x[j]).norm();
             if let (true, Some(p)) = (delta > 0.0, self.plan.pair(s.template[i], s.template[j])) {

@@ -39,6 +39,8 @@ impl Worst {
 
 impl Engine<'_> {
     /// Advance one time step.
+    // The error type is the project's `Diagnostic` by contract; it is built only on failure.
+    #[allow(clippy::result_large_err)]
     pub fn step(&mut self) -> Result<(), Diagnostic> {
         // LIGGGHTS's order (Verlet::run with nve/sphere, pair gran, wall/gran, gravity):
         // initial_integrate -> neighbour check/rebuild -> force clear -> pair -> walls ->
@@ -121,6 +123,7 @@ impl Engine<'_> {
 
     /// Clear and evaluate all forces: pairs, walls, gravity; then the overlap guard.
     /// `hist_dt` is the history advance (0 at setup), `time` the time for diagnostics.
+    #[allow(clippy::result_large_err)]
     fn forces(&mut self, hist_dt: Real, at_setup: bool, time: Real) -> Result<(), Diagnostic> {
         if self.need_rebuild {
             self.rebuild(None);
@@ -161,7 +164,7 @@ impl Engine<'_> {
 
     /// The pair kernel over all list slots, into the per-slot force buffer.
     fn pairs<const T: bool, const R: bool>(&mut self, hist_dt: Real) -> Worst {
-        let n = self.nl.len();
+        let n = self.nl.n_pairs();
         self.pair_out.resize(n, PairForce::default());
         let (ml, par) = min_len(n, PAR_PAIRS);
         self.counters.parallel_passes += par as u64;
@@ -174,22 +177,7 @@ impl Engine<'_> {
             .with_min_len(ml)
             .map(|(k, (h, o))| {
                 let (i, j) = (pi[k] as usize, pj[k] as usize);
-                // Lists hold only pairs with a law; `None` cannot occur but costs nothing.
-                let Some(p) = plan.pair(s.template[i], s.template[j]) else {
-                    *o = PairForce::default();
-                    return Worst::NONE;
-                };
-                let c = contact::pair::<T, R>(
-                    p,
-                    (s.x[i], s.x[j]),
-                    (s.v[i], s.v[j]),
-                    (s.w[i], s.w[j]),
-                    (s.radius[i], s.radius[j]),
-                    (s.inv_inertia[i], s.inv_inertia[j]),
-                    h,
-                    hist_dt,
-                    dt,
-                );
+                let c = contact::pair::<T, R>(plan, s, (i, j), h, hist_dt, dt);
                 match c {
                     None => {
                         *o = PairForce::default();

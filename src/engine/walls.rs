@@ -13,6 +13,8 @@ pub struct WallGeom {
     pub facet0: usize,
 }
 
+// A scene has a handful of walls: size per wall does not matter, one indirection less does.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug)]
 enum Geom {
     Plane {
@@ -27,10 +29,8 @@ enum Geom {
         hi: Real,
         inside: bool,
     },
-    Box {
-        lo: Vec3,
-        hi: Vec3,
-    },
+    /// Six inward planes (point, normal); a dot product each avoids per-axis indexing.
+    Box([(Vec3, Vec3); 6]),
 }
 
 impl WallGeom {
@@ -59,7 +59,11 @@ impl WallGeom {
                     inside: side == Side::Inside,
                 }
             }
-            WallShape::Box(b) => Geom::Box { lo: b.lo, hi: b.hi },
+            WallShape::Box(b) => Geom::Box(std::array::from_fn(|k| {
+                let mut n = Vec3::zeros();
+                n[k / 2] = if k % 2 == 0 { 1.0 } else { -1.0 };
+                (if k % 2 == 0 { b.lo } else { b.hi }, n)
+            })),
         };
         WallGeom { shape, facet0 }
     }
@@ -99,16 +103,9 @@ impl WallGeom {
                 let u = rho / d;
                 if inside { (r - d, -u) } else { (d - r, u) }
             }
-            Geom::Box { lo, hi } => {
-                let a = k / 2;
-                let mut n = Vec3::zeros();
-                if k % 2 == 0 {
-                    n[a] = 1.0;
-                    (x[a] - lo[a], n)
-                } else {
-                    n[a] = -1.0;
-                    (hi[a] - x[a], n)
-                }
+            Geom::Box(ref planes) => {
+                let (p, n) = planes[k];
+                ((x - p).dot(&n), n)
             }
         }
     }
