@@ -105,6 +105,7 @@ fn bed(n: usize) -> Scene {
         stages: Vec::new(),
         timestep_spec: TimestepSpec::Auto { fraction: 0.05 },
         timestep: 0.0,
+        timestep_span: None,
         skin: 0.5e-3,
         variables: IndexMap::new(),
         deck_path: String::new(),

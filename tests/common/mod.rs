@@ -53,6 +53,7 @@ impl SceneBuilder {
                 stages: Vec::new(),
                 timestep_spec: TimestepSpec::Fixed(1e-6),
                 timestep: 1e-6,
+                timestep_span: None,
                 skin: 1e-3,
                 variables: IndexMap::new(),
                 deck_path: String::new(),
