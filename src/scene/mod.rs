@@ -4,6 +4,7 @@
 pub mod args;
 pub mod build;
 pub mod check;
+pub mod clump;
 pub mod contact;
 pub mod plan;
 pub mod registry;
