@@ -4,6 +4,10 @@
 //! validated simulation graph) -> [`scene::plan`] (what this scene needs) -> [`engine`]
 //! (state over time) -> [`output`] (HDF5 dumps, summary.json).
 
+// `Diagnostic` is the error type users see (message, spans, help); it is large by design
+// and returned only on failure paths, so boxing it would buy nothing.
+#![allow(clippy::result_large_err)]
+
 pub mod deck;
 pub mod engine;
 pub mod math;

@@ -330,7 +330,7 @@ impl<'a> Driver<'a> {
             }
             self.outputs()?;
             if let Some((threshold, hold)) = rest
-                && self.eng.steps() % check_every == 0
+                && self.eng.steps().is_multiple_of(check_every)
             {
                 let t = self.eng.time();
                 if self.eng.kinetic_energy() < threshold {
@@ -344,7 +344,7 @@ impl<'a> Driver<'a> {
                     below_since = None;
                 }
             }
-            if self.eng.steps() % 500 == 0 {
+            if self.eng.steps().is_multiple_of(500) {
                 self.progress(stage_start, t_end);
             }
         }

@@ -2,7 +2,6 @@
 
 // `eval` returns a whole `Diagnostic` by its given signature; errors are rare, so the size
 // of the error variant does not matter.
-#![allow(clippy::result_large_err)]
 
 use super::ast::{BinOp, Expr, Func};
 use super::diagnostic::{Diagnostic, did_you_mean};

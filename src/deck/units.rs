@@ -32,12 +32,6 @@ impl Dim {
     pub const ACCELERATION: Dim = Dim::new(1, 0, -2, 0);
     pub const ENERGY: Dim = Dim::new(2, 1, -2, 0);
 
-    pub fn mul(self, o: Dim) -> Dim {
-        Dim::new(self.l + o.l, self.m + o.m, self.t + o.t, self.a + o.a)
-    }
-    pub fn div(self, o: Dim) -> Dim {
-        Dim::new(self.l - o.l, self.m - o.m, self.t - o.t, self.a - o.a)
-    }
     pub fn powi(self, n: i8) -> Dim {
         Dim::new(self.l * n, self.m * n, self.t * n, self.a * n)
     }
@@ -73,6 +67,20 @@ const NAMES: &[(Dim, &str, &str)] = &[
     (Dim::ACCELERATION, "an acceleration", "m/s2"),
     (Dim::ENERGY, "an energy", "J"),
 ];
+
+impl std::ops::Mul for Dim {
+    type Output = Dim;
+    fn mul(self, o: Dim) -> Dim {
+        Dim::new(self.l + o.l, self.m + o.m, self.t + o.t, self.a + o.a)
+    }
+}
+
+impl std::ops::Div for Dim {
+    type Output = Dim;
+    fn div(self, o: Dim) -> Dim {
+        Dim::new(self.l - o.l, self.m - o.m, self.t - o.t, self.a - o.a)
+    }
+}
 
 impl fmt::Display for Dim {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -161,7 +169,7 @@ mod tests {
         let (f, d) = lookup("rpm").unwrap();
         assert!((10.0 * f - 1.0471975511965976).abs() < 1e-15);
         assert_eq!(d, Dim::ANGULAR_VELOCITY);
-        assert_eq!(Dim::FORCE.div(Dim::LENGTH), Dim::STIFFNESS);
+        assert_eq!(Dim::FORCE / Dim::LENGTH, Dim::STIFFNESS);
         assert_eq!(Dim::STIFFNESS.describe(), "a stiffness (N/m)");
         assert_ne!(Dim::FREQUENCY, Dim::ANGULAR_VELOCITY);
     }

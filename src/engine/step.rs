@@ -40,7 +40,6 @@ impl Worst {
 impl Engine<'_> {
     /// Advance one time step.
     // The error type is the project's `Diagnostic` by contract; it is built only on failure.
-    #[allow(clippy::result_large_err)]
     pub fn step(&mut self) -> Result<(), Diagnostic> {
         // LIGGGHTS's order (Verlet::run with nve/sphere, pair gran, wall/gran, gravity):
         // initial_integrate -> neighbour check/rebuild -> force clear -> pair -> walls ->
@@ -123,7 +122,6 @@ impl Engine<'_> {
 
     /// Clear and evaluate all forces: pairs, walls, gravity; then the overlap guard.
     /// `hist_dt` is the history advance (0 at setup), `time` the time for diagnostics.
-    #[allow(clippy::result_large_err)]
     fn forces(&mut self, hist_dt: Real, at_setup: bool, time: Real) -> Result<(), Diagnostic> {
         if self.need_rebuild {
             self.rebuild(None);
