@@ -76,6 +76,7 @@ fn bed(n: usize) -> Scene {
             name: "box".into(),
             shape: WallShape::Box(bx),
             material: 1,
+            motions: Vec::new(),
             span: Span::default(),
         },
     );
@@ -106,6 +107,7 @@ fn bed(n: usize) -> Scene {
         timestep_spec: TimestepSpec::Auto { fraction: 0.05 },
         timestep: 0.0,
         timestep_span: None,
+        periodic: [false; 3],
         skin: 0.5e-3,
         variables: IndexMap::new(),
         deck_path: String::new(),

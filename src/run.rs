@@ -210,7 +210,7 @@ impl<'a> Driver<'a> {
             .map(|s| match s {
                 Stage::Run { duration, .. } => *duration,
                 Stage::RunUntilRest { max, .. } => *max,
-                Stage::Insert(_) => 0.0,
+                Stage::Insert(_) | Stage::RemoveWall(_) => 0.0,
             })
             .sum();
         let bar = (opts.progress == Progress::Bar).then(|| {
@@ -262,6 +262,7 @@ impl<'a> Driver<'a> {
                         placed: Some(placed),
                     });
                 }
+                Stage::RemoveWall(w) => self.eng.remove_wall(*w),
                 Stage::Run { duration, .. } => {
                     self.integrate(start + duration, None)?;
                     self.stages.push(StageSummary {

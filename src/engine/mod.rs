@@ -185,6 +185,10 @@ impl<'a> Engine<'a> {
     pub fn touches_wall(&self, i: usize) -> bool {
         self.wall_touch[i]
     }
+    /// Take wall `w` (index into `scene.walls`) out of the simulation from now on.
+    pub fn remove_wall(&mut self, w: usize) {
+        self.walls[w].removed = true;
+    }
     pub fn counters(&self) -> &Counters {
         &self.counters
     }
@@ -197,7 +201,7 @@ impl<'a> Engine<'a> {
     ) {
         let s = &self.state;
         for (w, wall) in self.walls.iter().enumerate() {
-            let Some(p) = self.plan.wall(s.template[i], w) else {
+            let Some(p) = self.plan.wall(s.template[i], w).filter(|_| !wall.removed) else {
                 continue;
             };
             for k in 0..wall.n_facets() {

@@ -256,7 +256,7 @@ impl Engine<'_> {
                 let mut worst = Worst::NONE;
                 let r = radius[i];
                 for (wi, wall) in wall_geoms.iter().enumerate() {
-                    let Some(p) = plan.wall(template[i], wi) else {
+                    let Some(p) = plan.wall(template[i], wi).filter(|_| !wall.removed) else {
                         continue;
                     };
                     for k in 0..wall.n_facets() {

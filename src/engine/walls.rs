@@ -11,6 +11,8 @@ use crate::scene::{PairParams, Side, WallShape};
 pub struct WallGeom {
     shape: Geom,
     pub facet0: usize,
+    /// Removed by a `remove` stage: no longer touched.
+    pub removed: bool,
 }
 
 // A scene has a handful of walls: size per wall does not matter, one indirection less does.
@@ -65,7 +67,11 @@ impl WallGeom {
                 (if k % 2 == 0 { b.lo } else { b.hi }, n)
             })),
         };
-        WallGeom { shape, facet0 }
+        WallGeom {
+            shape,
+            facet0,
+            removed: false,
+        }
     }
 
     pub fn n_facets(&self) -> usize {

@@ -3,6 +3,7 @@
 
 use super::args::Args;
 use super::contact::{ContactTable, PairLaw, PairParams, kappa};
+use super::motion::{Motion, MotionKind};
 use super::plan::Plan;
 use super::registry::{self, COMMANDS};
 use super::{
@@ -39,6 +40,7 @@ pub struct Builder<'s> {
     pub stages: Vec<Stage>,
     pub timestep: Option<(TimestepSpec, Span)>,
     pub skin: Option<Real>,
+    pub periodic: [bool; 3],
     /// Some `contact` line had an error (then missing pair laws are not reported).
     pub contact_failed: bool,
 }
@@ -82,6 +84,7 @@ pub fn from_deck(
         timestep: None,
         skin: None,
         contact_failed: false,
+        periodic: [false; 3],
     };
     for cmd in &deck.commands {
         match registry::find(&cmd.name.node) {
@@ -295,6 +298,35 @@ impl Builder<'_> {
         self.walls.insert(name.node, w);
     }
 
+    /// Resolve a wall name, reporting unknown names with a suggestion.
+    pub fn wall_index(&mut self, name: &Spanned<String>) -> Option<usize> {
+        if let Some(i) = self.walls.get_index_of(&name.node) {
+            return Some(i);
+        }
+        let mut d = Diagnostic::error(format!("unknown wall `{}`", name.node))
+            .at(name.span, "not declared");
+        if let Some(s) = did_you_mean(&name.node, self.walls.keys().map(String::as_str)) {
+            d = d.help(format!("did you mean `{s}`?"));
+        }
+        self.diags.push(d);
+        None
+    }
+
+    /// Attach a motion law to wall `w`; a wall may rotate about one axis only.
+    pub fn add_motion(&mut self, w: usize, m: Motion, span: Span) {
+        let wall = &mut self.walls[w];
+        let rotates = |m: &Motion| matches!(m.kind, MotionKind::Rotate { .. });
+        if rotates(&m) && wall.motions.iter().any(rotates) {
+            self.diags.push(
+                Diagnostic::error(format!("wall `{}` already rotates: one rotation per wall", wall.name))
+                    .at(span, "second rotation")
+                    .help("translations (linear, wiggle) may be added to a rotation, but not a second rotation"),
+            );
+            return;
+        }
+        wall.motions.push(m);
+    }
+
     /// Assemble the scene (None if a required piece is missing; reported).
     fn finish(&mut self, deck_path: &str) -> Option<Scene> {
         let main = self.sources.files.first();
@@ -339,6 +371,7 @@ impl Builder<'_> {
                 .timestep
                 .map(|t| t.0)
                 .unwrap_or(TimestepSpec::Auto { fraction: 0.05 }),
+            periodic: self.periodic,
             timestep: 0.0,
             timestep_span: self.timestep.map(|t| t.1),
             skin,

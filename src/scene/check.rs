@@ -269,6 +269,7 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
     for st in &scene.stages {
         let line = match st {
             Stage::Insert(i) => format!("insert {}", scene.inserts[*i].name),
+            Stage::RemoveWall(w) => format!("remove wall {}", scene.walls[*w].name),
             Stage::Run { duration, .. } => {
                 format!("run {duration} s ({:.0} steps)", duration / scene.timestep)
             }

@@ -6,6 +6,7 @@ pub mod build;
 pub mod check;
 pub mod clump;
 pub mod contact;
+pub mod motion;
 pub mod plan;
 pub mod registry;
 
@@ -93,6 +94,8 @@ pub struct Wall {
     pub name: String,
     pub shape: WallShape,
     pub material: MaterialId,
+    /// Superposed motion laws (empty: static).
+    pub motions: Vec<motion::Motion>,
     pub span: Span,
 }
 
@@ -204,6 +207,8 @@ pub struct Measure {
 pub enum Stage {
     /// Perform an insertion (index into [`Scene::inserts`]).
     Insert(usize),
+    /// Remove a wall (index into [`Scene::walls`]) from here on, e.g. a retaining plate.
+    RemoveWall(usize),
     /// Integrate for a fixed simulated time, s.
     Run { duration: Real, span: Span },
     /// Integrate until the kinetic energy stays below `kinetic` (J) for `hold` seconds, or
@@ -242,6 +247,8 @@ pub struct Scene {
     pub measures: Vec<Measure>,
     pub stages: Vec<Stage>,
     pub timestep_spec: TimestepSpec,
+    /// Periodic boundaries along x, y, z (the domain's extent is the period).
+    pub periodic: [bool; 3],
     /// The resolved time step, s.
     pub timestep: Real,
     /// Where the deck set the time step, if it did.

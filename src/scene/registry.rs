@@ -126,6 +126,30 @@ pub static COMMANDS: &[CommandSpec] = &[
         build: build_wall,
     },
     CommandSpec {
+        name: "motion",
+        summary: "prescribed motion of a wall: linear, rotation about an axis, or sinusoidal vibration; several motions on one wall add up",
+        syntax: "motion NAME WALL linear velocity VX VY VZ [start T] [stop T]\nmotion NAME WALL rotate axis AX AY AZ point PX PY PZ omega W [start T] [stop T]\nmotion NAME WALL wiggle direction DX DY DZ | stroke ANGLE  amplitude A frequency F [phase sin|one_minus_cos] [start T] [stop T]",
+        example: "motion spin drum rotate axis 0 1 0 point 0 0 0 omega 10 rpm\nmotion shake plate wiggle stroke 90 deg amplitude 1.2 mm frequency 54 Hz\nmotion lift cylinder linear velocity 0 0 0.011 start 0.5 s",
+        defaults: "start 0, stop never (the wall then stays where the motion left it).\nphase sin: x = A sin(2 pi f t) from the rest position, as LIGGGHTS `move/mesh wiggle`; one_minus_cos: x = A (1 - cos(2 pi f t)), starting at rest.\nstroke ANGLE: direction (cos ANGLE, 0, sin ANGLE), the stroke angle against the horizontal x axis in the x-z plane (90 deg = vertical).\nThe wall's velocity at the contact point enters the contact's relative velocity.",
+        build: build_motion,
+    },
+    CommandSpec {
+        name: "periodic",
+        summary: "periodic boundaries along domain axes: particles and their contacts wrap around",
+        syntax: "periodic x|y|z...",
+        example: "periodic x y",
+        defaults: "no periodic axis",
+        build: build_periodic,
+    },
+    CommandSpec {
+        name: "remove",
+        summary: "remove a wall from this point of the run on (e.g. the retaining plate under a screen)",
+        syntax: "remove wall NAME",
+        example: "run 0.5 s\nremove wall plate\nrun 2 s",
+        defaults: "-",
+        build: build_remove,
+    },
+    CommandSpec {
         name: "insert",
         summary: "random non-overlapping placement of particles in a region, from the deck seed",
         syntax: "insert NAME at X Y Z template T [velocity VX VY VZ]     (one particle, exactly there)\ninsert NAME pack region box XLO XHI YLO YHI ZLO ZHI  template T [fraction F] [template T2 fraction F2 ...]  count N | mass M  [velocity VX VY VZ]\ninsert NAME pack region cylinder axis x|y|z center C1 C2 radius R extent LO HI  template T ...  count N | mass M",
@@ -559,6 +583,7 @@ fn build_wall(b: &mut Builder, c: &Command) {
             name: name.node,
             shape,
             material: mid,
+            motions: Vec::new(),
             span: c.span,
         },
     );
@@ -695,6 +720,157 @@ fn build_insert(b: &mut Builder, c: &Command) {
         span: c.span,
     });
     b.stages.push(Stage::Insert(index));
+}
+
+fn build_motion(b: &mut Builder, c: &Command) {
+    use super::motion::{Motion, MotionKind, WigglePhase};
+    let mut a = Args::new(c, &b.vars, &mut b.diags);
+    let Some(name) = a.word("a motion name") else {
+        return;
+    };
+    let Some(wall) = a.word("a wall name") else {
+        return;
+    };
+    let Some(kind) = a.choice("a motion kind", &["linear", "rotate", "wiggle"]) else {
+        return;
+    };
+    let (mut start, mut stop) = (0.0, Real::INFINITY);
+    let (mut velocity, mut axis, mut point, mut omega) = (None, None, None, None);
+    let (mut direction, mut amplitude, mut frequency, mut phase) =
+        (None, None, None, WigglePhase::Sin);
+    let keys: &[&str] = match kind.node.as_str() {
+        "linear" => &["velocity", "start", "stop"],
+        "rotate" => &["axis", "point", "omega", "start", "stop"],
+        _ => &[
+            "direction",
+            "stroke",
+            "amplitude",
+            "frequency",
+            "phase",
+            "start",
+            "stop",
+        ],
+    };
+    while let Some(k) = a.key(keys) {
+        match k.node.as_str() {
+            "velocity" => velocity = a.vec3(Dim::VELOCITY, "velocity"),
+            "axis" | "direction" => {
+                let span = a.next_span();
+                let v = a.vec3(Dim::NONE, &k.node);
+                match v {
+                    Some(v) if v.norm() > 0.0 => {
+                        if k.node == "axis" {
+                            axis = Some(v.normalize())
+                        } else {
+                            direction = Some(v.normalize())
+                        }
+                    }
+                    Some(_) => a.diags.push(
+                        Diagnostic::error(format!("the {} must not be zero", k.node))
+                            .at(span, "zero vector"),
+                    ),
+                    None => {}
+                }
+            }
+            "stroke" => {
+                direction = a
+                    .quantity(Dim::ANGLE, "stroke angle")
+                    .map(|t| vec3(t.cos(), 0.0, t.sin()));
+            }
+            "point" => point = a.vec3(Dim::LENGTH, "point"),
+            "omega" => omega = a.quantity(Dim::ANGULAR_VELOCITY, "angular velocity"),
+            "amplitude" => amplitude = a.positive(Dim::LENGTH, "amplitude"),
+            "frequency" => frequency = a.positive(Dim::FREQUENCY, "frequency"),
+            "phase" => {
+                if let Some(p) = a.choice("a phase convention", &["sin", "one_minus_cos"]) {
+                    phase = if p.node == "sin" {
+                        WigglePhase::Sin
+                    } else {
+                        WigglePhase::OneMinusCos
+                    };
+                }
+            }
+            "start" => {
+                start = a
+                    .checked(Dim::TIME, "start time", ">= 0", |v| v >= 0.0)
+                    .unwrap_or(start)
+            }
+            _ => stop = a.positive(Dim::TIME, "stop time").unwrap_or(stop),
+        }
+    }
+    let kind = match kind.node.as_str() {
+        "linear" => {
+            a.require(&["velocity"]);
+            velocity.map(|velocity| MotionKind::Linear { velocity })
+        }
+        "rotate" => {
+            a.require(&["axis", "point", "omega"]);
+            match (axis, point, omega) {
+                (Some(axis), Some(point), Some(omega)) => {
+                    Some(MotionKind::Rotate { axis, point, omega })
+                }
+                _ => None,
+            }
+        }
+        _ => {
+            if !a.has("direction") && !a.has("stroke") {
+                a.require(&["direction"]);
+            }
+            a.require(&["amplitude", "frequency"]);
+            match (direction, amplitude, frequency) {
+                (Some(direction), Some(amplitude), Some(frequency)) => Some(MotionKind::Wiggle {
+                    direction,
+                    amplitude,
+                    frequency,
+                    phase,
+                }),
+                _ => None,
+            }
+        }
+    };
+    if stop <= start {
+        a.diags.push(
+            Diagnostic::error("a motion's stop time must be after its start")
+                .at(c.span, "start/stop"),
+        );
+        return;
+    }
+    let Some(kind) = kind else { return };
+    let Some(w) = b.wall_index(&wall) else { return };
+    b.add_motion(
+        w,
+        Motion {
+            name: name.node,
+            kind,
+            start,
+            stop,
+        },
+        c.span,
+    );
+}
+
+fn build_periodic(b: &mut Builder, c: &Command) {
+    let mut a = Args::new(c, &b.vars, &mut b.diags);
+    if a.at_end() {
+        a.word("an axis (x, y or z)");
+    }
+    while !a.at_end() {
+        if let Some(w) = a.choice("an axis", &["x", "y", "z"]) {
+            b.periodic[(w.node.as_bytes()[0] - b'x') as usize] = true;
+        }
+    }
+}
+
+fn build_remove(b: &mut Builder, c: &Command) {
+    let mut a = Args::new(c, &b.vars, &mut b.diags);
+    if a.choice("what to remove", &["wall"]).is_none() {
+        return;
+    }
+    let name = a.word("a wall name");
+    a.finish();
+    if let Some(w) = name.and_then(|n| b.wall_index(&n)) {
+        b.stages.push(Stage::RemoveWall(w));
+    }
 }
 
 /// `insert NAME at X Y Z template T [velocity VX VY VZ]`: one particle, placed exactly.

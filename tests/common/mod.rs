@@ -54,6 +54,7 @@ impl SceneBuilder {
                 timestep_spec: TimestepSpec::Fixed(1e-6),
                 timestep: 1e-6,
                 timestep_span: None,
+                periodic: [false; 3],
                 skin: 1e-3,
                 variables: IndexMap::new(),
                 deck_path: String::new(),
@@ -101,6 +102,7 @@ impl SceneBuilder {
             name: name.into(),
             shape,
             material,
+            motions: Vec::new(),
             span: Span::default(),
         };
         self.scene.walls.insert(name.into(), w);
