@@ -3,11 +3,12 @@
 
 use crate::deck::diagnostic::{Diagnostic, Diagnostics};
 use crate::engine::Engine;
-use crate::math::{Real, Vec3};
+use crate::math::Real;
+use crate::measure::probe::{Probe, Schedule};
 use crate::output::h5::{Frame, H5Dump, OutputError, RunInfo};
 use crate::output::summary::{MeasureSummary, StageSummary, Summary};
 use crate::scene::plan::Plan;
-use crate::scene::{MeasureKind, Scene, Stage};
+use crate::scene::{Scene, Stage};
 use indexmap::IndexMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -46,9 +47,6 @@ impl From<OutputError> for RunError {
         RunError::Output(e)
     }
 }
-
-/// Sampling interval of the built-in measures, s.
-const BUILTIN_EVERY: Real = 1e-3;
 
 /// Speed below which particles count as at rest for `run until rest` without `kinetic`, m/s.
 const REST_SPEED: Real = 1e-3;
@@ -89,67 +87,12 @@ pub fn execute(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
     pool.install(|| Driver::new(scene, &plan, opts)?.run())
 }
 
-struct Schedule {
-    every: Real,
-    next: Real,
-}
-
-impl Schedule {
-    fn new(every: Real) -> Self {
-        Schedule { every, next: 0.0 }
-    }
-    /// Due at time `t` (within half a step)? Then advance past `t`.
-    fn due(&mut self, t: Real, dt: Real) -> bool {
-        if t + 0.5 * dt < self.next {
-            return false;
-        }
-        while self.next <= t + 0.5 * dt {
-            self.next += self.every;
-        }
-        true
-    }
-}
-
-/// Watches particle 0 for its first wall impact: normal velocity after / before.
-#[derive(Default)]
-struct Rebound {
-    before: Option<Vec3>,
-    in_contact: bool,
-    ratio: Option<Real>,
-}
-
-impl Rebound {
-    fn watch(&mut self, eng: &Engine, gravity: Vec3) {
-        if self.ratio.is_some() || eng.state.v.is_empty() {
-            return;
-        }
-        let v = eng.state.v[0];
-        let touching = eng.touches_wall(0);
-        match (self.in_contact, touching) {
-            (false, false) => self.before = Some(v),
-            (false, true) => self.in_contact = true,
-            (true, false) => {
-                let v_in = self.before.unwrap_or(v);
-                let n = if gravity.norm() > 0.0 {
-                    gravity.normalize()
-                } else {
-                    v_in.normalize()
-                };
-                let (a, b) = (v_in.dot(&n).abs(), v.dot(&n).abs());
-                self.ratio = (a > 0.0).then(|| b / a);
-            }
-            (true, true) => {}
-        }
-    }
-}
-
 struct Driver<'a> {
     scene: &'a Scene,
     eng: Engine<'a>,
     opts: &'a RunOptions,
     dumps: Vec<(H5Dump, Schedule)>,
-    measures: IndexMap<String, (MeasureKind, Schedule, MeasureSummary)>,
-    rebound: Vec<(String, Rebound)>,
+    probes: Vec<Probe>,
     stages: Vec<StageSummary>,
     started: Instant,
     bar: Option<indicatif::ProgressBar>,
@@ -172,38 +115,10 @@ impl<'a> Driver<'a> {
         let mut dumps = Vec::new();
         for d in &scene.dumps {
             let h5 = H5Dump::create(&opts.out_dir.join(&d.file), &d.fields, &info)?;
-            dumps.push((h5, Schedule::new(d.every)));
+            dumps.push((h5, Schedule::new(d.every, 0.0)));
         }
-        let mut measures = IndexMap::new();
-        let mut rebound = Vec::new();
-        for (name, kind) in [
-            ("kinetic_energy", MeasureKind::Kinetic),
-            ("max_overlap_ratio", MeasureKind::MaxOverlap),
-            ("contacts", MeasureKind::Contacts),
-        ] {
-            measures.insert(
-                name.to_string(),
-                (
-                    kind,
-                    Schedule::new(BUILTIN_EVERY),
-                    MeasureSummary::new(unit(kind)),
-                ),
-            );
-        }
-        for m in &scene.measures {
-            if m.kind == MeasureKind::Rebound {
-                rebound.push((m.name.clone(), Rebound::default()));
-            } else {
-                measures.insert(
-                    m.name.clone(),
-                    (
-                        m.kind,
-                        Schedule::new(m.every),
-                        MeasureSummary::new(unit(m.kind)),
-                    ),
-                );
-            }
-        }
+        let mut probes = Probe::builtins();
+        probes.extend(scene.measures.iter().map(Probe::new));
         let planned = scene
             .stages
             .iter()
@@ -226,8 +141,7 @@ impl<'a> Driver<'a> {
             eng: Engine::new(scene, plan),
             opts,
             dumps,
-            measures,
-            rebound,
+            probes,
             stages: Vec::new(),
             started: Instant::now(),
             bar,
@@ -289,14 +203,6 @@ impl<'a> Driver<'a> {
                 }
             }
         }
-        // Final values at the end time.
-        let t = self.eng.time();
-        for (kind, sched, s) in self.measures.values_mut() {
-            if s.time_s.last() != Some(&t) {
-                s.sample(t, sample(&self.eng, *kind));
-            }
-            sched.next = f64::INFINITY;
-        }
         if let Some(b) = &self.bar {
             b.finish_and_clear();
         }
@@ -326,9 +232,6 @@ impl<'a> Driver<'a> {
         self.outputs()?;
         while self.eng.time() < t_end - 0.5 * dt {
             self.eng.step().map_err(RunError::Unstable)?;
-            for (_, r) in &mut self.rebound {
-                r.watch(&self.eng, self.scene.gravity);
-            }
             self.outputs()?;
             if let Some((threshold, hold)) = rest
                 && self.eng.steps().is_multiple_of(check_every)
@@ -356,10 +259,8 @@ impl<'a> Driver<'a> {
     /// Dumps and measures that are due now.
     fn outputs(&mut self) -> Result<(), RunError> {
         let (t, dt) = (self.eng.time(), self.scene.timestep);
-        for (kind, sched, s) in self.measures.values_mut() {
-            if sched.due(t, dt) {
-                s.sample(t, sample(&self.eng, *kind));
-            }
+        for p in &mut self.probes {
+            p.observe(&self.eng, self.scene);
         }
         for (dump, sched) in &mut self.dumps {
             if sched.due(t, dt) {
@@ -409,17 +310,11 @@ impl<'a> Driver<'a> {
     }
 
     fn summary(self) -> Summary {
-        let mut measures: IndexMap<String, MeasureSummary> = self
-            .measures
-            .into_iter()
-            .map(|(k, (_, _, s))| (k, s))
-            .collect();
-        for (name, r) in self.rebound {
-            let mut s = MeasureSummary::new("");
-            s.value = r.ratio;
-            s.max = r.ratio;
-            measures.insert(name, s);
+        let mut measures = IndexMap::new();
+        for p in self.probes {
+            measures.extend(p.finish(&self.eng, self.scene));
         }
+        plot_series(&measures, &self.opts.out_dir);
         Summary {
             deck: self.scene.deck_path.clone(),
             title: self.scene.title.clone(),
@@ -444,19 +339,28 @@ impl<'a> Driver<'a> {
     }
 }
 
-fn unit(kind: MeasureKind) -> &'static str {
-    match kind {
-        MeasureKind::Kinetic => "J",
-        MeasureKind::MaxOverlap | MeasureKind::Contacts | MeasureKind::Rebound => "",
-    }
-}
-
-fn sample(eng: &Engine, kind: MeasureKind) -> Real {
-    match kind {
-        MeasureKind::Kinetic => eng.kinetic_energy(),
-        MeasureKind::MaxOverlap => eng.max_overlap_ratio(),
-        MeasureKind::Contacts => eng.contact_count() as Real,
-        MeasureKind::Rebound => f64::NAN,
+/// A PNG per measure with two or more samples. A plot that cannot be drawn is reported
+/// on stderr and does not fail the run: the numbers are in summary.json.
+fn plot_series(measures: &IndexMap<String, MeasureSummary>, dir: &Path) {
+    for (name, m) in measures {
+        if m.series.len() < 2 {
+            continue;
+        }
+        let points: Vec<(f64, f64)> = m
+            .time_s
+            .iter()
+            .copied()
+            .zip(m.series.iter().copied())
+            .collect();
+        let label = if m.unit.is_empty() {
+            name.clone()
+        } else {
+            format!("{name} ({})", m.unit)
+        };
+        let path = dir.join(format!("{name}.png"));
+        if let Err(e) = crate::output::plot::series_png(&path, name, "time (s)", &label, &points) {
+            eprintln!("warning: {e}");
+        }
     }
 }
 

@@ -8,6 +8,7 @@
 
 pub mod bed_height;
 pub mod drum;
+pub mod probe;
 pub mod repose;
 pub mod retained;
 

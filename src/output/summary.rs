@@ -9,8 +9,13 @@ use std::path::Path;
 pub struct MeasureSummary {
     pub value: Option<f64>,
     pub unit: &'static str,
+    /// Spread: standard deviation over samples (or over sectors for a single repose sample).
+    pub std: Option<f64>,
     /// Largest sampled value (for overlap: the study keeps it below 0.5 %).
     pub max: Option<f64>,
+    /// Why the last failed sample failed (e.g. no free surface found), if one did.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
     pub time_s: Vec<f64>,
     pub series: Vec<f64>,
 }

@@ -8,7 +8,7 @@ use super::plan::Plan;
 use super::registry::{self, COMMANDS};
 use super::{
     Aabb, Amount, Dump, Insert, Material, MaterialId, Measure, Scene, Stage, Template, TemplateId,
-    TimestepSpec, Wall,
+    TimestepSpec, Wall, WallShape,
 };
 use crate::deck::ast::{Command, Deck, Token, TokenKind};
 use crate::deck::diagnostic::{Diagnostic, Diagnostics, did_you_mean};
@@ -310,6 +310,24 @@ impl Builder<'_> {
         }
         self.diags.push(d);
         None
+    }
+
+    /// Whether wall `w` has a shape accepted by `ok`; reports `want` ("a plane") otherwise.
+    pub fn wall_is(
+        &mut self,
+        w: usize,
+        ok: impl Fn(&WallShape) -> bool,
+        name: &Spanned<String>,
+        want: &str,
+    ) -> bool {
+        if ok(&self.walls[w].shape) {
+            return true;
+        }
+        self.diags.push(
+            Diagnostic::error(format!("wall `{}` is not {want}", name.node))
+                .at(name.span, format!("expected {want} wall")),
+        );
+        false
     }
 
     /// Attach a motion law to wall `w`; a wall may rotate about one axis only.
@@ -633,6 +651,36 @@ pub fn plan_of(scene: &Scene) -> Plan {
             "off, no pair sets muroll > 0"
         }
     ));
+    let moving: Vec<&str> = scene
+        .walls
+        .values()
+        .filter(|w| !w.motions.is_empty())
+        .map(|w| w.name.as_str())
+        .collect();
+    notes.push(match (scene.walls.len() - moving.len(), moving.len()) {
+        (_, 0) => format!(
+            "walls: {} static (no pose evaluation per step)",
+            scene.walls.len()
+        ),
+        (st, _) => format!(
+            "walls: {st} static, moving: {} (pose and surface velocity each step)",
+            moving.join(", ")
+        ),
+    });
+    let axes: Vec<&str> = ["x", "y", "z"]
+        .into_iter()
+        .zip(scene.periodic)
+        .filter(|a| a.1)
+        .map(|a| a.0)
+        .collect();
+    notes.push(if axes.is_empty() {
+        "periodic boundaries: none".to_string()
+    } else {
+        format!(
+            "periodic boundaries: {} (minimum-image contacts, wrapping positions)",
+            axes.join(" ")
+        )
+    });
     Plan {
         rolling,
         tangential,

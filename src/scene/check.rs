@@ -302,7 +302,11 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
         "  measures: kinetic_energy, max_overlap_ratio, contacts (built in, every 1 ms)"
     );
     for m in &scene.measures {
-        let _ = writeln!(o, "  measure {} ({:?}) every {} s", m.name, m.kind, m.every);
+        let when = match m.every {
+            Some(e) => format!("every {e} s from {} s", m.from),
+            None => "once, at the end".to_string(),
+        };
+        let _ = writeln!(o, "  measure {} {:?}, {when}", m.name, m.kind);
     }
     let _ = writeln!(o, "\nplan");
     let _ = writeln!(
@@ -312,11 +316,6 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
     for note in &plan.notes {
         let _ = writeln!(o, "  {note}");
     }
-    let _ = writeln!(
-        o,
-        "  walls: {} static, checked against every particle each step",
-        scene.walls.len()
-    );
     let _ = writeln!(
         o,
         "  memory estimate: {:.1} MiB (about {} bytes per sphere)",

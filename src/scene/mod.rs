@@ -179,8 +179,8 @@ pub struct Dump {
     pub span: Span,
 }
 
-/// Built-in measures.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// What a measure samples.
+#[derive(Clone, Debug, PartialEq)]
 pub enum MeasureKind {
     /// Total kinetic energy (translation + rotation), J.
     Kinetic,
@@ -190,6 +190,21 @@ pub enum MeasureKind {
     Contacts,
     /// Rebound / impact normal velocity ratio of particle 0 at its first wall impact.
     Rebound,
+    /// Static angle of repose of a heap around the vertical axis through `center` (whose
+    /// height is the heap's base), deg; see `measure::repose`.
+    Repose {
+        center: Vec3,
+        sectors: usize,
+        fit: (Real, Real),
+    },
+    /// Dynamic angle of repose in the cylinder wall `wall`, deg; see `measure::drum`.
+    Drum { wall: usize },
+    /// "Top" and "Bottom" bed heights above the plane wall `plate` (at its current
+    /// position), m; see `measure::bed_height`.
+    Bed { plate: usize, count: usize },
+    /// Mass fraction above the plane wall `screen` (at its current position), relative to
+    /// the mass present at the first sample.
+    Retained { screen: usize },
 }
 
 /// A measure and its sampling schedule.
@@ -197,8 +212,10 @@ pub enum MeasureKind {
 pub struct Measure {
     pub name: String,
     pub kind: MeasureKind,
-    /// Seconds between samples (the rebound measure watches every step).
-    pub every: Real,
+    /// Seconds between samples; `None`: one sample at the end of the run.
+    pub every: Option<Real>,
+    /// No samples before this time, s.
+    pub from: Real,
     pub span: Span,
 }
 

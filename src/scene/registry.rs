@@ -184,9 +184,9 @@ pub static COMMANDS: &[CommandSpec] = &[
     CommandSpec {
         name: "measure",
         summary: "a measured quantity, sampled on a schedule into summary.json",
-        syntax: "measure NAME kinetic|overlap|contacts|rebound [every DT]",
-        example: "measure e rebound\nmeasure ke kinetic every 1 ms",
-        defaults: "every 1 ms. Always measured as well: kinetic energy, max overlap / diameter, contact count.\nrebound: normal velocity after / before the first wall impact of particle 0 (watched every step).",
+        syntax: "measure NAME kinetic|overlap|contacts|rebound [every DT] [from T]\nmeasure NAME repose [center X Y Z] [sectors N] [fit F0 F1] [every DT] [from T]\nmeasure NAME drum wall CYLINDER [every DT] [from T]\nmeasure NAME bed plate PLANE [count N] [every DT] [from T]\nmeasure NAME retained screen PLANE [every DT] [from T]",
+        example: "measure e rebound\nmeasure pile repose center 0 0 0\nmeasure angle drum wall drum from 1 s every 0.1 s\nmeasure height bed plate plate from 1 s every 1 ms\nmeasure sieve retained screen screen every 10 ms",
+        defaults: "every 1 ms, from 0; repose without `every`: once, at the end of the run.\nAlways measured as well: kinetic_energy, max_overlap_ratio, contacts.\nrebound: normal velocity after / before the first wall impact of particle 0 (watched every step).\nrepose: surface particles in `sectors` (8) angular sectors around the vertical axis through `center` (its height is the base); a line fit of surface height against radius between `fit` (0.2 0.8) of the pile radius; value = mean over sectors, std = spread over sectors.\ndrum: line fit of the free surface in the cylinder's cross-section; value = mean over samples.\nbed: NAME_top = mean top (z + r) of the `count` (5) highest particles above the plate, NAME_bottom = mean gap under the `count` lowest; means over samples.\nretained: mass fraction with centres above the plane, relative to the mass at the first sample.\nA PNG plot of each series with two or more samples is written to the output folder.",
         build: build_measure,
     },
     CommandSpec {
@@ -990,27 +990,124 @@ fn build_measure(b: &mut Builder, c: &Command) {
     let Some(name) = a.word("a measure name") else {
         return;
     };
-    let Some(kind) = a.choice(
-        "a measure kind",
-        &["kinetic", "overlap", "contacts", "rebound"],
-    ) else {
+    let kinds = [
+        "kinetic", "overlap", "contacts", "rebound", "repose", "drum", "bed", "retained",
+    ];
+    let Some(kind) = a.choice("a measure kind", &kinds) else {
         return;
     };
-    let mut every = 1e-3;
-    while let Some(_k) = a.key(&["every"]) {
-        every = a.positive(Dim::TIME, "sampling interval").unwrap_or(every);
+    let (mut every, mut from) = (None, 0.0);
+    let (mut center, mut sectors, mut fit, mut wall, mut count) =
+        (Vec3::zeros(), 8, (0.2, 0.8), None, 5);
+    let keys: &[&str] = match kind.node.as_str() {
+        "repose" => &["center", "sectors", "fit", "every", "from"],
+        "drum" => &["wall", "every", "from"],
+        "bed" => &["plate", "count", "every", "from"],
+        "retained" => &["screen", "every", "from"],
+        _ => &["every", "from"],
+    };
+    while let Some(k) = a.key(keys) {
+        match k.node.as_str() {
+            "every" => every = a.positive(Dim::TIME, "sampling interval"),
+            "from" => {
+                from = a
+                    .checked(Dim::TIME, "start of sampling", ">= 0", |v| v >= 0.0)
+                    .unwrap_or(0.0)
+            }
+            "center" => center = a.vec3(Dim::LENGTH, "heap centre").unwrap_or_default(),
+            "sectors" => {
+                sectors = a
+                    .integer("number of sectors")
+                    .filter(|&n| n > 0)
+                    .unwrap_or(8) as usize
+            }
+            "fit" => {
+                let lo = a.checked(
+                    Dim::NONE,
+                    "fit start (fraction of the pile radius)",
+                    "in [0, 1)",
+                    |v| (0.0..1.0).contains(&v),
+                );
+                let hi = a.checked(
+                    Dim::NONE,
+                    "fit end (fraction of the pile radius)",
+                    "in (0, 1]",
+                    |v| v > 0.0 && v <= 1.0,
+                );
+                if let (Some(lo), Some(hi)) = (lo, hi) {
+                    fit = (lo, hi);
+                }
+            }
+            "count" => count = a.integer("particle count").filter(|&n| n > 0).unwrap_or(5) as usize,
+            _ => wall = a.word("a wall name"),
+        }
     }
     a.finish();
-    let kind = match kind.node.as_str() {
-        "kinetic" => MeasureKind::Kinetic,
-        "overlap" => MeasureKind::MaxOverlap,
-        "contacts" => MeasureKind::Contacts,
-        _ => MeasureKind::Rebound,
+    let needs_wall = match kind.node.as_str() {
+        "drum" => Some("wall"),
+        "bed" => Some("plate"),
+        "retained" => Some("screen"),
+        _ => None,
+    };
+    let wall = match needs_wall {
+        Some(k) => {
+            if !a.require(&[k]) {
+                return;
+            }
+            match wall.and_then(|w| b.wall_index(&w).map(|i| (i, w))) {
+                Some(w) => Some(w),
+                None => return,
+            }
+        }
+        None => None,
+    };
+    let kind = match (kind.node.as_str(), wall) {
+        ("kinetic", _) => MeasureKind::Kinetic,
+        ("overlap", _) => MeasureKind::MaxOverlap,
+        ("contacts", _) => MeasureKind::Contacts,
+        ("rebound", _) => MeasureKind::Rebound,
+        ("repose", _) => MeasureKind::Repose {
+            center,
+            sectors,
+            fit,
+        },
+        ("drum", Some((w, n))) => {
+            if !b.wall_is(
+                w,
+                |s| matches!(s, WallShape::Cylinder { .. }),
+                &n,
+                "a cylinder",
+            ) {
+                return;
+            }
+            MeasureKind::Drum { wall: w }
+        }
+        ("bed", Some((w, n))) => {
+            if !b.wall_is(w, |s| matches!(s, WallShape::Plane { .. }), &n, "a plane") {
+                return;
+            }
+            MeasureKind::Bed { plate: w, count }
+        }
+        (_, Some((w, n))) => {
+            if !b.wall_is(w, |s| matches!(s, WallShape::Plane { .. }), &n, "a plane") {
+                return;
+            }
+            MeasureKind::Retained { screen: w }
+        }
+        _ => return,
+    };
+    // Built-in and bulk measures sample on a schedule; the study's bulk tests sample after
+    // a transient (`from`). A repose angle without `every` is taken once, at the end.
+    let every = match (&kind, every) {
+        (MeasureKind::Repose { .. }, e) => e,
+        (_, Some(e)) => Some(e),
+        (_, None) => Some(1e-3),
     };
     b.measures.push(Measure {
         name: name.node,
         kind,
         every,
+        from,
         span: c.span,
     });
 }
