@@ -7,11 +7,17 @@ use demdeck::scene::{self, check, plan::Plan, registry};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Exit code for a deck the user has to fix.
 const EXIT_BAD_DECK: u8 = 2;
 /// Exit code for a simulation stopped by a stability guard.
 const EXIT_UNSTABLE: u8 = 3;
+/// Exit code for a run stopped by Ctrl-C (SIGINT) after writing its outputs (128 + 2).
+const EXIT_INTERRUPTED: u8 = 130;
+
+/// Set by the Ctrl-C handler; the run loop polls it.
+static INTERRUPT: AtomicBool = AtomicBool::new(false);
 
 #[derive(Parser)]
 #[command(
@@ -94,10 +100,17 @@ fn main() -> ExitCode {
             } else {
                 Progress::Log
             };
+            // A second Ctrl-C while the outputs are written kills as usual.
+            let _ = ctrlc::set_handler(|| {
+                if INTERRUPT.swap(true, Ordering::Relaxed) {
+                    std::process::exit(i32::from(EXIT_INTERRUPTED));
+                }
+            });
             let opts = RunOptions {
                 out_dir: out.clone(),
                 threads: threads.max(1),
                 progress,
+                interrupt: Some(&INTERRUPT),
             };
             match run::execute(&built.scene, &opts) {
                 Ok(summary) => {
@@ -120,6 +133,13 @@ fn main() -> ExitCode {
                         }
                     }
                     println!("  summary: {}", path.display());
+                    if summary.interrupted {
+                        eprintln!(
+                            "interrupted at t = {:.6} s: outputs written, summary marked `interrupted`",
+                            summary.sim_time_s
+                        );
+                        return ExitCode::from(EXIT_INTERRUPTED);
+                    }
                     ExitCode::SUCCESS
                 }
                 Err(RunError::Deck(d)) => bad_deck(&d, &sources),

@@ -11,6 +11,7 @@ use crate::scene::plan::Plan;
 use crate::scene::{Scene, Stage};
 use indexmap::IndexMap;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// How progress is shown.
@@ -29,6 +30,9 @@ pub struct RunOptions {
     pub out_dir: PathBuf,
     pub threads: usize,
     pub progress: Progress,
+    /// Set (e.g. by Ctrl-C) to stop after the current step: the run then writes a last frame
+    /// of every dump and a summary marked `interrupted`.
+    pub interrupt: Option<&'static AtomicBool>,
 }
 
 /// Why a run stopped early.
@@ -99,6 +103,7 @@ struct Driver<'a> {
     planned: Real,
     done_before: Real,
     last_log: Instant,
+    interrupted: bool,
 }
 
 impl<'a> Driver<'a> {
@@ -148,11 +153,15 @@ impl<'a> Driver<'a> {
             planned,
             done_before: 0.0,
             last_log: Instant::now(),
+            interrupted: false,
         })
     }
 
     fn run(mut self) -> Result<Summary, RunError> {
         for stage in &self.scene.stages {
+            if self.interrupted {
+                break;
+            }
             let start = self.eng.time();
             match stage {
                 Stage::Insert(i) => {
@@ -203,6 +212,9 @@ impl<'a> Driver<'a> {
                 }
             }
         }
+        if self.interrupted {
+            self.write_outputs(true)?;
+        }
         if let Some(b) = &self.bar {
             b.finish_and_clear();
         }
@@ -231,6 +243,14 @@ impl<'a> Driver<'a> {
         let mut below_since: Option<Real> = None;
         self.outputs()?;
         while self.eng.time() < t_end - 0.5 * dt {
+            if self
+                .opts
+                .interrupt
+                .is_some_and(|f| f.load(Ordering::Relaxed))
+            {
+                self.interrupted = true;
+                return Ok(false);
+            }
             self.eng.step().map_err(RunError::Unstable)?;
             self.outputs()?;
             if let Some((threshold, hold)) = rest
@@ -256,14 +276,18 @@ impl<'a> Driver<'a> {
         Ok(false)
     }
 
-    /// Dumps and measures that are due now.
+    /// Dumps and measures that are due now (every dump when `force`).
     fn outputs(&mut self) -> Result<(), RunError> {
+        self.write_outputs(false)
+    }
+
+    fn write_outputs(&mut self, force: bool) -> Result<(), RunError> {
         let (t, dt) = (self.eng.time(), self.scene.timestep);
         for p in &mut self.probes {
             p.observe(&self.eng, self.scene);
         }
         for (dump, sched) in &mut self.dumps {
-            if sched.due(t, dt) {
+            if sched.due(t, dt) || force {
                 let st = &self.eng.state;
                 dump.write_frame(&Frame {
                     step: self.eng.steps(),
@@ -330,6 +354,7 @@ impl<'a> Driver<'a> {
             stages: self.stages,
             measures,
             timings_s: timings(self.eng.counters()),
+            interrupted: self.interrupted,
             dumps: self
                 .dumps
                 .iter()

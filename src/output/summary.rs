@@ -66,6 +66,8 @@ pub struct Summary {
     pub measures: IndexMap<String, MeasureSummary>,
     /// Wall-clock seconds per engine stage.
     pub timings_s: IndexMap<String, f64>,
+    /// Stopped early by an interrupt (Ctrl-C): every dump got a last frame at `sim_time_s`.
+    pub interrupted: bool,
     pub dumps: Vec<String>,
 }
 
