@@ -6,6 +6,7 @@
 
 pub mod deck;
 pub mod engine;
+pub mod liggghts;
 pub mod math;
 pub mod output;
 pub mod run;

@@ -52,6 +52,15 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Export a deck as a LIGGGHTS 3.8 input (in.liggghts + particles.data) for cross-checks.
+    Liggghts {
+        deck: PathBuf,
+        /// Output folder [default: out/<deck name>/liggghts/].
+        #[arg(short = 'o', long)]
+        out: Option<PathBuf>,
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<String>,
+    },
     /// Help on a deck command (`demdeck help contact`), or list them all.
     Help { topic: Option<String> },
 }
@@ -72,6 +81,39 @@ fn main() -> ExitCode {
             let plan = Plan::from_scene(&built.scene);
             print!("{}", check::report(&built.scene, &plan, &counts));
             ExitCode::SUCCESS
+        }
+        Command::Liggghts { deck, out, set } => {
+            let out = out.unwrap_or_else(|| default_out(&deck).join("liggghts"));
+            let (sources, built) = scene::load(&deck, &set);
+            let built = match built {
+                Ok(b) => b,
+                Err(d) => return bad_deck(&d, &sources),
+            };
+            print_diags(&built.warnings, &sources);
+            match demdeck::liggghts::export(&built.scene, &out) {
+                Ok(r) => {
+                    for w in &r.warnings {
+                        eprintln!("warning: {w}");
+                    }
+                    println!(
+                        "{}: {} particles, {} steps -> {} (run there: liggghts -in {})",
+                        deck.display(),
+                        r.particles,
+                        r.steps,
+                        out.display(),
+                        demdeck::liggghts::export::SCRIPT
+                    );
+                    ExitCode::SUCCESS
+                }
+                Err(e @ demdeck::liggghts::ExportError::Insert { .. }) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(EXIT_BAD_DECK)
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::FAILURE
+                }
+            }
         }
         Command::Run {
             deck,
@@ -163,6 +205,7 @@ fn help(topic: Option<&str>) -> ExitCode {
             println!("demdeck - DEM simulations driven by .deck files\n");
             println!("Usage: demdeck run DECK [--out DIR] [--threads N] [--set NAME=VALUE]...");
             println!("       demdeck check DECK [--set NAME=VALUE]...");
+            println!("       demdeck liggghts DECK [-o DIR] [--set NAME=VALUE]...");
             println!("       demdeck help COMMAND | units\n");
             println!("Deck commands (one per line; `#` comments; `&` continues a line):");
             for c in registry::COMMANDS {
