@@ -5,7 +5,7 @@
 //! writes `target/validation/<case>/report.md`; `target/validation-report.md` collects them.
 //!
 //! LIGGGHTS must be on PATH (`apt-get install -y liggghts`); without it the tests fail.
-//! The settled bed takes minutes: `cargo test --release --test validation -- --ignored`.
+//! The settled bed takes about 100 s of the total; `-- --skip bed` leaves it out.
 
 use demdeck::liggghts::{self, Frame};
 use demdeck::math::{Real, Vec3};
@@ -103,7 +103,9 @@ fn run_case(case: &str, toml: &CaseToml) -> Runs {
     let work = root().join("target/validation").join(case);
     let deck = dir.join("case.deck");
     let (_, built) = demdeck::scene::load(&deck, &[]);
-    let scene = built.unwrap_or_else(|_| panic!("{} does not build", deck.display())).scene;
+    let scene = built
+        .unwrap_or_else(|_| panic!("{} does not build", deck.display()))
+        .scene;
     let lig_dir = work.join("liggghts");
     let _ = std::fs::remove_dir_all(&work);
     let report = liggghts::export(&scene, &lig_dir).expect("export");
@@ -121,7 +123,9 @@ fn run_case(case: &str, toml: &CaseToml) -> Runs {
         );
     }
     let dump = toml.str("dump");
-    let which = Command::new("liggghts").arg("-h").output();
+    let which = (Command::new("liggghts").arg("-h"))
+        .current_dir(&lig_dir)
+        .output();
     assert!(
         which.is_ok(),
         "LIGGGHTS is not on PATH: the validation needs it (Debian/Ubuntu: \
@@ -129,7 +133,14 @@ fn run_case(case: &str, toml: &CaseToml) -> Runs {
     );
     run(
         Command::new("liggghts")
-            .args(["-in", liggghts::export::SCRIPT, "-echo", "none", "-screen", "none"])
+            .args([
+                "-in",
+                liggghts::export::SCRIPT,
+                "-echo",
+                "none",
+                "-screen",
+                "none",
+            ])
             .current_dir(&lig_dir),
         &format!("liggghts for case {case}"),
     );
@@ -245,7 +256,7 @@ fn collect_reports() {
 }
 
 /// Frame pairs at the same step.
-fn paired<'a>(r: &'a Runs) -> Vec<(&'a Frame, &'a Frame)> {
+fn paired(r: &Runs) -> Vec<(&Frame, &Frame)> {
     let pairs: Vec<_> = (r.demdeck.iter())
         .filter_map(|d| r.liggghts.iter().find(|l| l.step == d.step).map(|l| (d, l)))
         .collect();
@@ -261,7 +272,11 @@ fn paired<'a>(r: &'a Runs) -> Vec<(&'a Frame, &'a Frame)> {
 fn trajectory(r: &Runs) -> (Real, Real) {
     let (mut dx, mut dv, mut vmax): (Real, Real, Real) = (0.0, 0.0, 0.0);
     for (d, l) in paired(r) {
-        assert_eq!(d.id, l.id, "same particles in both codes at step {}", d.step);
+        assert_eq!(
+            d.id, l.id,
+            "same particles in both codes at step {}",
+            d.step
+        );
         for k in 0..d.id.len() {
             dx = dx.max((d.x[k] - l.x[k]).norm() / l.radius[k]);
             dv = dv.max((d.v[k] - l.v[k]).norm());
@@ -330,7 +345,10 @@ fn spring_dashpot(kn: Real, en: Real, meff: Real, v0: Real) -> (Real, Real) {
     let omega = (kn / meff - beta * beta).sqrt();
     // Peak where the velocity vanishes: tan(omega t) = omega / beta.
     let t_max = (omega / beta).atan() / omega;
-    (pi / omega, v0 / omega * (-beta * t_max).exp() * (omega * t_max).sin())
+    (
+        pi / omega,
+        v0 / omega * (-beta * t_max).exp() * (omega * t_max).sin(),
+    )
 }
 
 const POM_5MM_MASS: Real = 1430.0 * std::f64::consts::PI / 6.0 * 0.005 * 0.005 * 0.005;
@@ -348,7 +366,12 @@ fn impact() {
         &toml,
         &[
             m("restitution", e(&d), e(&l), Some(0.8)),
-            m("contact_duration", d.t_out - d.t_in, l.t_out - l.t_in, Some(tn)),
+            m(
+                "contact_duration",
+                d.t_out - d.t_in,
+                l.t_out - l.t_in,
+                Some(tn),
+            ),
             m("max_overlap", d.max_overlap, l.max_overlap, Some(dmax)),
             m("trajectory_position", dx, 0.0, None),
             m("trajectory_velocity", dv, 0.0, None),
@@ -370,7 +393,12 @@ fn oblique() {
             m("rebound_angle", angle(&d), angle(&l), None),
             m("tangential_velocity", d.v_out.x, l.v_out.x, None),
             m("spin", d.w_out.y, l.w_out.y, None),
-            m("restitution", -d.v_out.z / d.v_in.z, -l.v_out.z / l.v_in.z, Some(0.8)),
+            m(
+                "restitution",
+                -d.v_out.z / d.v_in.z,
+                -l.v_out.z / l.v_in.z,
+                Some(0.8),
+            ),
             m("trajectory_position", dx, 0.0, None),
             m("trajectory_velocity", dv, 0.0, None),
         ],
@@ -381,7 +409,8 @@ fn oblique() {
 fn headon() {
     let toml = CaseToml::read(&root().join("validation/cases/headon/case.toml"));
     let r = run_case("headon", &toml);
-    let mass = |f: &Frame, k: usize| 1430.0 * 4.0 / 3.0 * std::f64::consts::PI * f.radius[k].powi(3);
+    let mass =
+        |f: &Frame, k: usize| 1430.0 * 4.0 / 3.0 * std::f64::consts::PI * f.radius[k].powi(3);
     let stats = |fr: &[Frame]| {
         let (a, b) = (&fr[0], fr.last().unwrap());
         let rel = |f: &Frame| f.v[0].x - f.v[1].x;
@@ -427,7 +456,12 @@ fn rolling() {
         "rolling",
         &toml,
         &[
-            m("deceleration", decel(&r.demdeck), decel(&r.liggghts), Some(analytic)),
+            m(
+                "deceleration",
+                decel(&r.demdeck),
+                decel(&r.liggghts),
+                Some(analytic),
+            ),
             m("trajectory_position", dx, 0.0, None),
             m("trajectory_velocity", dv, 0.0, None),
         ],
@@ -461,8 +495,8 @@ fn bed_stats(f: &Frame) -> (Real, Real, Real) {
     (phi, contacts as Real / n as Real, height)
 }
 
+/// About 100 s on 2 cores (LIGGGHTS ~45 s, demdeck ~55 s).
 #[test]
-#[ignore = "settles 2000 spheres in both codes (several minutes); run with --ignored"]
 fn bed() {
     let toml = CaseToml::read(&root().join("validation/cases/bed/case.toml"));
     let r = run_case("bed", &toml);

@@ -90,7 +90,9 @@ pub fn read_custom(path: &Path, dt: Real) -> Result<Vec<Frame>, DumpError> {
                 .ok_or_else(|| bad(k, format!("expected `{item}`")))
         };
         let number = |k: usize| -> Result<u64, DumpError> {
-            let l = lines.get(k).ok_or_else(|| bad(k, "file ends early".into()))?;
+            let l = lines
+                .get(k)
+                .ok_or_else(|| bad(k, "file ends early".into()))?;
             l.trim()
                 .parse()
                 .map_err(|_| bad(k, format!("expected a whole number, found `{l}`")))
@@ -101,7 +103,9 @@ pub fn read_custom(path: &Path, dt: Real) -> Result<Vec<Frame>, DumpError> {
         let n = number(k + 3)? as usize;
         expect(k + 4, "ITEM: BOX BOUNDS")?;
         expect(k + 8, "ITEM: ATOMS")?;
-        let names: Vec<&str> = lines[k + 8]["ITEM: ATOMS".len()..].split_whitespace().collect();
+        let names: Vec<&str> = lines[k + 8]["ITEM: ATOMS".len()..]
+            .split_whitespace()
+            .collect();
         let col = |name: &str| names.iter().position(|&c| c == name);
         let mut idx = [0usize; 12];
         for (i, name) in REQUIRED.iter().enumerate() {
@@ -119,7 +123,9 @@ pub fn read_custom(path: &Path, dt: Real) -> Result<Vec<Frame>, DumpError> {
         };
         for r in 0..n {
             let line = k + 9 + r;
-            let l = lines.get(line).ok_or_else(|| bad(line, "file ends early".into()))?;
+            let l = lines
+                .get(line)
+                .ok_or_else(|| bad(line, "file ends early".into()))?;
             let vals: Vec<f64> = l
                 .split_whitespace()
                 .map(|w| w.parse::<f64>())
@@ -163,7 +169,10 @@ pub fn read_h5(path: &Path) -> Result<Vec<Frame>, DumpError> {
     let mut frames = Vec::with_capacity(names.len());
     for name in names {
         let g = group.group(&name).map_err(io)?;
-        let n = g.attr("count").and_then(|a| a.read_scalar::<u64>()).map_err(io)? as usize;
+        let n = g
+            .attr("count")
+            .and_then(|a| a.read_scalar::<u64>())
+            .map_err(io)? as usize;
         let vec3s = |field: &str| -> Result<Option<Vec<Vec3>>, DumpError> {
             if !g.link_exists(field) {
                 return Ok(None);
@@ -185,7 +194,10 @@ pub fn read_h5(path: &Path) -> Result<Vec<Frame>, DumpError> {
                 (0..n as u64).collect()
             },
             kind: if g.link_exists("template") {
-                let t: Vec<u16> = g.dataset("template").and_then(|d| d.read_raw()).map_err(io)?;
+                let t: Vec<u16> = g
+                    .dataset("template")
+                    .and_then(|d| d.read_raw())
+                    .map_err(io)?;
                 t.into_iter().map(u32::from).collect()
             } else {
                 vec![0; n]

@@ -53,7 +53,9 @@ pub struct ExportedDump {
 pub enum ExportError {
     #[error("cannot write `{}`: {reason}", path.display())]
     Write { path: PathBuf, reason: String },
-    #[error("insert `{name}` placed only {placed} of {requested} particles; the run would fail the same way")]
+    #[error(
+        "insert `{name}` placed only {placed} of {requested} particles; the run would fail the same way"
+    )]
     Insert {
         name: String,
         placed: usize,
@@ -173,13 +175,14 @@ fn initial_particles(
                 let rs: Vec<Real> = (out.iter())
                     .map(|p| scene.templates[p.0 as usize].radius)
                     .collect();
-                let placed = place(scene, i, &xs, &rs).map_err(
-                    |InsertShort { placed, requested }| ExportError::Insert {
-                        name: ins.name.clone(),
-                        placed,
-                        requested,
-                    },
-                )?;
+                let placed =
+                    place(scene, i, &xs, &rs).map_err(|InsertShort { placed, requested }| {
+                        ExportError::Insert {
+                            name: ins.name.clone(),
+                            placed,
+                            requested,
+                        }
+                    })?;
                 out.extend(placed.into_iter().map(|(t, x)| (t, x, ins.velocity)));
             }
             Stage::Run { .. } | Stage::RunUntilRest { .. } => after_run = true,
@@ -274,7 +277,12 @@ fn one_setting(
 }
 
 fn material_pair(scene: &Scene, a: MaterialId, b: MaterialId) -> String {
-    let name = |m: MaterialId| scene.materials.get_index(m as usize).map_or("?", |(n, _)| n);
+    let name = |m: MaterialId| {
+        scene
+            .materials
+            .get_index(m as usize)
+            .map_or("?", |(n, _)| n)
+    };
     format!("{}-{}", name(a), name(b))
 }
 
@@ -310,7 +318,10 @@ fn contact_section(
     );
     let _ = writeln!(s, "# Atom types:");
     for (i, (name, t)) in scene.templates.iter().enumerate() {
-        let mat = scene.materials.get_index(t.material as usize).map_or("?", |m| m.0);
+        let mat = scene
+            .materials
+            .get_index(t.material as usize)
+            .map_or("?", |m| m.0);
         let _ = writeln!(
             s,
             "#   {} = template {name} ({mat}, diameter {:e} m, mass {:e} kg)",
@@ -415,7 +426,7 @@ fn wall_section(
 ) -> Result<Vec<PathBuf>, (PathBuf, std::io::Error)> {
     let mut meshes = Vec::new();
     let axes = ["x", "y", "z"];
-    if scene.walls.values().any(|_| plan.tangential) {
+    if plan.tangential && !scene.walls.is_empty() {
         warnings.push(
             "wall contacts: demdeck takes the lever arm of the tangential force to the wall \
              surface (r - delta), LIGGGHTS to the middle of the overlap (r - delta/2); spins \
@@ -492,9 +503,9 @@ fn wall_section(
                 }
             }
             WallShape::Box(bx) => {
-                for a in 0..3 {
-                    prim(s, &format!("_{}lo", axes[a]), format!("{}plane {:e}", axes[a], bx.lo[a]));
-                    prim(s, &format!("_{}hi", axes[a]), format!("{}plane {:e}", axes[a], bx.hi[a]));
+                for (a, ax) in axes.iter().enumerate() {
+                    prim(s, &format!("_{ax}lo"), format!("{ax}plane {:e}", bx.lo[a]));
+                    prim(s, &format!("_{ax}hi"), format!("{ax}plane {:e}", bx.hi[a]));
                 }
             }
         }
@@ -532,7 +543,11 @@ fn plane_stl(scene: &Scene, point: Vec3, n: Vec3) -> String {
     let corners = [c - u - v, c + u - v, c + u + v, c - u + v];
     let mut s = String::from("solid plane\n");
     for tri in [[0, 1, 2], [0, 2, 3]] {
-        let _ = writeln!(s, "  facet normal {:e} {:e} {:e}\n    outer loop", n.x, n.y, n.z);
+        let _ = writeln!(
+            s,
+            "  facet normal {:e} {:e} {:e}\n    outer loop",
+            n.x, n.y, n.z
+        );
         for k in tri {
             let p = corners[k];
             let _ = writeln!(s, "      vertex {:e} {:e} {:e}", p.x, p.y, p.z);
