@@ -526,30 +526,43 @@ fn wall_section(
     Ok(meshes)
 }
 
-/// A square of two triangles in the plane, centred on the domain centre's projection, with
-/// a side of twice the domain diagonal, so it covers the domain.
+/// The plane clipped to the domain (LIGGGHTS drops mesh elements outside it): the convex
+/// polygon where the plane cuts the box, pulled 1e-6 towards its centre so no vertex lies
+/// on the boundary, as a triangle fan.
 fn plane_stl(scene: &Scene, point: Vec3, n: Vec3) -> String {
     let d = &scene.domain;
-    let c0 = 0.5 * (d.lo + d.hi);
-    let c = c0 - (c0 - point).dot(&n) * n;
-    let half = (d.hi - d.lo).norm();
+    let corner = |k: usize| Vec3::from_fn(|a, _| if k >> a & 1 == 1 { d.hi[a] } else { d.lo[a] });
+    let mut pts: Vec<Vec3> = Vec::new();
+    for k in 0..8 {
+        for a in 0..3 {
+            if k >> a & 1 == 0 {
+                let (p, q) = (corner(k), corner(k | 1 << a));
+                let (sp, sq) = ((p - point).dot(&n), (q - point).dot(&n));
+                if (sp <= 0.0) != (sq <= 0.0) {
+                    pts.push(p + (q - p) * (sp / (sp - sq)));
+                }
+            }
+        }
+    }
+    let c = pts.iter().sum::<Vec3>() / pts.len().max(1) as Real;
     let helper = if n.x.abs() < 0.9 {
         Vec3::x()
     } else {
         Vec3::y()
     };
-    let u = n.cross(&helper).normalize() * half;
+    let u = n.cross(&helper).normalize();
     let v = n.cross(&u);
-    let corners = [c - u - v, c + u - v, c + u + v, c - u + v];
+    let angle = |p: &Vec3| (p - c).dot(&v).atan2((p - c).dot(&u));
+    pts.sort_by(|a, b| angle(a).total_cmp(&angle(b)));
     let mut s = String::from("solid plane\n");
-    for tri in [[0, 1, 2], [0, 2, 3]] {
+    for k in 1..pts.len().saturating_sub(1) {
         let _ = writeln!(
             s,
             "  facet normal {:e} {:e} {:e}\n    outer loop",
             n.x, n.y, n.z
         );
-        for k in tri {
-            let p = corners[k];
+        for p in [pts[0], pts[k], pts[k + 1]] {
+            let p = c + (p - c) * (1.0 - 1e-6);
             let _ = writeln!(s, "      vertex {:e} {:e} {:e}", p.x, p.y, p.z);
         }
         s.push_str("    endloop\n  endfacet\n");
