@@ -133,14 +133,8 @@ fn run_case(case: &str, toml: &CaseToml) -> Runs {
     );
     run(
         Command::new("liggghts")
-            .args([
-                "-in",
-                liggghts::export::SCRIPT,
-                "-echo",
-                "none",
-                "-screen",
-                "none",
-            ])
+            // Not `-screen none`: LIGGGHTS 3.8 then crashes reading a mesh (it prints to screen).
+            .args(["-in", liggghts::export::SCRIPT, "-echo", "none"])
             .current_dir(&lig_dir),
         &format!("liggghts for case {case}"),
     );
