@@ -10,6 +10,7 @@
 
 pub mod deck;
 pub mod engine;
+pub mod liggghts;
 pub mod math;
 pub mod measure;
 pub mod output;
