@@ -186,6 +186,7 @@ fn initial_particles(
                 out.extend(placed.into_iter().map(|(t, x)| (t, x, ins.velocity)));
             }
             Stage::Run { .. } | Stage::RunUntilRest { .. } => after_run = true,
+            Stage::RemoveWall(_) => {}
         }
     }
     Ok(out)
@@ -435,6 +436,12 @@ fn wall_section(
         );
     }
     for (w, (name, wall)) in scene.walls.iter().enumerate() {
+        if !wall.motions.is_empty() {
+            warnings.push(format!(
+                "wall {name}: its motion is left out (LIGGGHTS moves mesh walls with `move/mesh`; \
+                 the export writes primitive walls, which stay in place)"
+            ));
+        }
         let id = ident(name);
         let ty = types.wall_type(wall.material);
         let limits: Vec<(String, bool)> = (0..scene.templates.len())
@@ -524,6 +531,18 @@ fn wall_section(
     }
     let _ = writeln!(s, "fix integrate all nve/sphere\n");
     Ok(meshes)
+}
+
+/// The ids of the `fix wall/gran` lines written for a wall (six for a box).
+fn wall_fixes(name: &str, shape: &WallShape) -> Vec<String> {
+    let id = ident(name);
+    match shape {
+        WallShape::Box(_) => ["x", "y", "z"]
+            .iter()
+            .flat_map(|a| [format!("wall_{id}_{a}lo"), format!("wall_{id}_{a}hi")])
+            .collect(),
+        _ => vec![format!("wall_{id}")],
+    }
 }
 
 /// The plane clipped to the domain (LIGGGHTS drops mesh elements outside it): the convex
@@ -616,6 +635,10 @@ fn run_section(
             MeasureKind::Kinetic => "kinetic energy",
             MeasureKind::MaxOverlap => "max overlap ratio",
             MeasureKind::Contacts => "contact count",
+            MeasureKind::Repose { .. } => "static angle of repose",
+            MeasureKind::Drum { .. } => "dynamic angle of repose",
+            MeasureKind::Bed { .. } => "bed height",
+            MeasureKind::Retained { .. } => "mass retained",
         };
         warnings.push(format!(
             "measure {} ({what}) left out: LIGGGHTS has no equivalent; compute it from the dumps",
@@ -632,6 +655,12 @@ fn run_section(
     for stage in &scene.stages {
         match *stage {
             Stage::Insert(_) => {}
+            Stage::RemoveWall(w) => {
+                let (name, wall) = scene.walls.get_index(w).expect("a wall of the scene");
+                for f in wall_fixes(name, &wall.shape) {
+                    let _ = writeln!(s, "unfix {f}");
+                }
+            }
             Stage::Run { duration, .. } => {
                 t_end += duration;
                 let n = ((t_end / dt).round() as u64).saturating_sub(steps);
