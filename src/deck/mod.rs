@@ -43,6 +43,9 @@ pub fn parse_value(
 ) -> Result<ast::Token, Diagnostics> {
     let file = sources.add(SourceFile::new(name, PathBuf::new(), text));
     let lower = Lower { file, base: 0 };
+    if let Some(diag) = oversized_expression(text, file, 0) {
+        return Err(diag.into());
+    }
     match DeckParser::parse(Rule::value, text) {
         Ok(mut pairs) => Ok(lower.value(pairs.next().expect("one value"))),
         Err(e) => Err(grammar::syntax_error(&e, text, file, 0).into()),
@@ -124,7 +127,13 @@ fn include(
         ))
         .into());
     }
-    let text = std::fs::read_to_string(&path).map_err(|e| {
+    // Reading a device such as /dev/zero would never end: only regular files are read.
+    let regular = std::fs::metadata(&path).map(|m| m.is_file());
+    let text = match regular {
+        Ok(false) => Err(std::io::Error::other("not a regular file")),
+        _ => std::fs::read_to_string(&path),
+    }
+    .map_err(|e| {
         Diagnostic::error(format!("cannot read include file `{}`: {e}", file.node))
             .at(file.span, "cannot read this file")
             .help(format!("resolved to `{}`", path.display()))
@@ -150,6 +159,12 @@ fn parse_commands(file: FileId, text: &str) -> (Vec<ast::Command>, Vec<Diagnosti
     while base < text.len() {
         let rest = &text[base..];
         let lower = Lower { file, base };
+        let line_len = recover_len(rest);
+        if let Some(diag) = oversized_expression(&rest[..line_len], file, base) {
+            errors.push(diag);
+            base += line_len;
+            continue;
+        }
         let consumed = match DeckParser::parse(Rule::line, rest) {
             Ok(pairs) => {
                 let mut end = 0;
@@ -163,9 +178,7 @@ fn parse_commands(file: FileId, text: &str) -> (Vec<ast::Command>, Vec<Diagnosti
             }
             Err(e) => {
                 errors.push(grammar::syntax_error(&e, rest, file, base));
-                DeckParser::parse(Rule::recover, rest)
-                    .map(|mut p| p.next().map_or(0, |p| p.as_span().end()))
-                    .unwrap_or(0)
+                line_len
             }
         };
         if consumed == 0 {
@@ -175,6 +188,54 @@ fn parse_commands(file: FileId, text: &str) -> (Vec<ast::Command>, Vec<Diagnosti
         base += consumed;
     }
     (commands, errors)
+}
+
+/// Length of the logical line at the start of `rest` (continuations joined).
+fn recover_len(rest: &str) -> usize {
+    DeckParser::parse(Rule::recover, rest)
+        .map(|mut p| p.next().map_or(0, |p| p.as_span().end()))
+        .unwrap_or(0)
+}
+
+/// Most brackets open at once inside one `${...}`.
+const MAX_NESTING: usize = 32;
+/// Most operators in one `${...}`.
+const MAX_OPERATORS: usize = 256;
+
+/// Expressions are parsed, lowered and evaluated recursively, so a huge one would overflow
+/// the stack: refuse a logical line (or `--set` value) starting at byte `base`, whose
+/// expression nests brackets deeper than [`MAX_NESTING`] or has more than
+/// [`MAX_OPERATORS`] operators, before parsing it. Counted from each `${` to its `}`.
+fn oversized_expression(line: &str, file: FileId, base: usize) -> Option<Diagnostic> {
+    let (mut inside, mut depth, mut ops) = (false, 0usize, 0usize);
+    let mut prev = ' ';
+    for (i, c) in line.char_indices() {
+        match c {
+            '{' if prev == '$' => (inside, depth, ops) = (true, 0, 0),
+            '}' => inside = false,
+            '(' if inside => depth += 1,
+            ')' if inside => depth = depth.saturating_sub(1),
+            '+' | '-' | '*' | '/' | '^' if inside => ops += 1,
+            _ => {}
+        }
+        prev = c;
+        let what = if depth > MAX_NESTING {
+            format!("brackets nested more than {MAX_NESTING} deep")
+        } else if ops > MAX_OPERATORS {
+            format!("more than {MAX_OPERATORS} operators")
+        } else {
+            continue;
+        };
+        return Some(
+            Diagnostic::error(format!("expression too large: {what}"))
+                .at(
+                    Span::new(file, base + i, base + i + 1),
+                    "limit reached here",
+                )
+                .help("split it into several `variable` lines"),
+        );
+    }
+    None
 }
 
 #[cfg(test)]

@@ -43,7 +43,8 @@ impl<'a> Args<'a> {
         self.cmd.args.get(self.pos)
     }
 
-    /// Span just after the last consumed token, for "expected X here" at a line end.
+    /// The point just after the last consumed token, for "expected X here" at a line end.
+    /// Empty: at the end of the file there is no character after the token to underline.
     fn end_span(&self) -> Span {
         let s = self
             .cmd
@@ -51,7 +52,7 @@ impl<'a> Args<'a> {
             .get(self.pos.wrapping_sub(1))
             .map(|t| t.span)
             .unwrap_or(self.cmd.name.span);
-        Span::new(s.file, s.end, s.end + 1)
+        Span::new(s.file, s.end, s.end)
     }
 
     pub fn at_end(&self) -> bool {

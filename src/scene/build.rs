@@ -453,6 +453,10 @@ pub fn contact_durations(scene: &Scene) -> Vec<Duration> {
 /// resolved; the study uses t_n/20 (the default of `timestep auto`).
 pub const MAX_STEP_FRACTION: Real = 0.1;
 
+/// Most particles one insert may ask for. Far more than a run can integrate, and insertion
+/// allocates for all of them up front: a huge count must be an error, not an abort.
+pub const MAX_INSERT_PARTICLES: Real = 1e8;
+
 /// Checks that need the whole scene. Returns (errors, warnings).
 fn validate(scene: &Scene, check_pairs: bool) -> (Diagnostics, Diagnostics) {
     let mut errors = Diagnostics::default();
@@ -543,6 +547,24 @@ fn validate(scene: &Scene, check_pairs: bool) -> (Diagnostics, Diagnostics) {
         ));
     }
     for ins in &scene.inserts {
+        let requested = match ins.amount {
+            Amount::Count(n) => n as Real,
+            Amount::Mass(m) => ins
+                .mix
+                .iter()
+                .map(|&(t, f)| f * m / tpl[t as usize].mass)
+                .sum(),
+        };
+        if requested > MAX_INSERT_PARTICLES {
+            errors.push(
+                Diagnostic::error(format!(
+                    "insert `{}` asks for {requested:.3e} particles, more than the limit of {MAX_INSERT_PARTICLES:.0e}",
+                    ins.name
+                ))
+                .at(ins.span, "too many particles")
+                .help("ask for fewer particles (a smaller `count` or `mass`)"),
+            );
+        }
         if let Amount::Count(0) = ins.amount {
             warnings.push(
                 Diagnostic::warning(format!("insert `{}` places no particles", ins.name))
