@@ -234,11 +234,12 @@ mod tests {
         let f = &frames[0];
         assert_eq!((f.step, f.time), (10, 5.0));
         assert_eq!(f.id, [0, 1]);
-        assert_eq!(f.kind, [0, 1]);
-        assert_eq!(f.x[0], Vec3::new(1.0, 2.0, 3.0));
-        assert_eq!(f.x[1], Vec3::new(4.0, 5.0, 6.0));
-        assert_eq!(f.omega[1], Vec3::new(1.0, 2.0, 3.0));
-        assert_eq!(f.radius, [0.5, 0.25]);
-        assert_eq!(f.f.as_ref().unwrap()[0], Vec3::new(1.0, 2.0, 3.0));
+        // The second row has the smaller id: it comes first.
+        assert_eq!(f.kind, [1, 0]);
+        assert_eq!(f.x[0], Vec3::new(4.0, 5.0, 6.0));
+        assert_eq!(f.x[1], Vec3::new(1.0, 2.0, 3.0));
+        assert_eq!(f.omega[0], Vec3::new(1.0, 2.0, 3.0));
+        assert_eq!(f.radius, [0.25, 0.5]);
+        assert_eq!(f.f.as_ref().unwrap()[1], Vec3::new(1.0, 2.0, 3.0));
     }
 }
