@@ -175,6 +175,9 @@ fn main() -> ExitCode {
                         }
                     }
                     println!("  summary: {}", path.display());
+                    for w in &summary.warnings {
+                        eprintln!("warning: {w}");
+                    }
                     if summary.interrupted {
                         eprintln!(
                             "interrupted at t = {:.6} s: outputs written, summary marked `interrupted`",

@@ -52,6 +52,9 @@ impl From<OutputError> for RunError {
     }
 }
 
+/// The study keeps overlaps below 0.5 % of the diameter (paper-notes.md).
+const STUDY_MAX_OVERLAP: Real = 0.005;
+
 /// Speed below which particles count as at rest for `run until rest` without `kinetic`, m/s.
 const REST_SPEED: Real = 1e-3;
 
@@ -339,6 +342,16 @@ impl<'a> Driver<'a> {
             measures.extend(p.finish(&self.eng, self.scene));
         }
         plot_series(&measures, &self.opts.out_dir);
+        let mut warnings = Vec::new();
+        if let Some(peak) = measures.get("max_overlap_ratio").and_then(|m| m.max)
+            && peak > STUDY_MAX_OVERLAP
+        {
+            warnings.push(format!(
+                "the largest overlap reached {:.3} % of the particle diameter, above the study's 0.5 %: \
+                 raise kn or check the loads (a heavy bed, fast impacts)",
+                100.0 * peak
+            ));
+        }
         Summary {
             deck: self.scene.deck_path.clone(),
             title: self.scene.title.clone(),
@@ -355,6 +368,7 @@ impl<'a> Driver<'a> {
             measures,
             timings_s: timings(self.eng.counters()),
             interrupted: self.interrupted,
+            warnings,
             dumps: self
                 .dumps
                 .iter()

@@ -51,6 +51,8 @@ pub struct Probe {
     rebound: Rebound,
     /// Mass present at the first `retained` sample, kg.
     base_mass: Option<Real>,
+    /// Largest value over every step (overlap: the peak of an impact lasts a few steps).
+    peak: Real,
 }
 
 impl Probe {
@@ -97,6 +99,7 @@ impl Probe {
             series,
             rebound: Rebound::default(),
             base_mass: None,
+            peak: 0.0,
         }
     }
 
@@ -105,6 +108,9 @@ impl Probe {
         if self.kind == MeasureKind::Rebound {
             self.watch_rebound(eng, scene.gravity);
             return;
+        }
+        if self.kind == MeasureKind::MaxOverlap {
+            self.peak = self.peak.max(eng.max_overlap_ratio());
         }
         let (t, dt) = (eng.time(), scene.timestep);
         if self.schedule.as_mut().is_some_and(|s| s.due(t, dt)) {
@@ -126,6 +132,10 @@ impl Probe {
             && last != Some(t)
         {
             self.sample(eng, scene);
+        }
+        if self.kind == MeasureKind::MaxOverlap {
+            let s = &mut self.series[0].1;
+            s.max = Some(s.max.unwrap_or(0.0).max(self.peak));
         }
         for (_, s) in &mut self.series {
             // Bulk measures report the mean over their samples (the study's averages).

@@ -68,6 +68,8 @@ pub struct Summary {
     pub timings_s: IndexMap<String, f64>,
     /// Stopped early by an interrupt (Ctrl-C): every dump got a last frame at `sim_time_s`.
     pub interrupted: bool,
+    /// Things the user should know about the result (e.g. overlaps above the study's 0.5 %).
+    pub warnings: Vec<String>,
     pub dumps: Vec<String>,
 }
 

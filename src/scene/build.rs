@@ -504,6 +504,11 @@ pub fn contact_durations(scene: &Scene) -> Vec<Duration> {
 /// resolved; the study uses t_n/20 (the default of `timestep auto`).
 pub const MAX_STEP_FRACTION: Real = 0.1;
 
+/// Engine memory per sphere (state, neighbour-list entries with contact history at about
+/// eight neighbours, wall history, pair-force buffer), bytes: the estimate `check` prints and
+/// the memory check uses.
+pub const BYTES_PER_PARTICLE: usize = 900;
+
 /// Most particles one insert may ask for. Far more than a run can integrate, and insertion
 /// allocates for all of them up front: a huge count must be an error, not an abort.
 pub const MAX_INSERT_PARTICLES: Real = 1e8;
@@ -597,6 +602,7 @@ fn validate(scene: &Scene, check_pairs: bool) -> (Diagnostics, Diagnostics) {
             "the deck has no `run` command: nothing will be simulated",
         ));
     }
+    let mut total = 0.0;
     for ins in &scene.inserts {
         let requested = match ins.amount {
             Amount::Count(n) => n as Real,
@@ -616,6 +622,7 @@ fn validate(scene: &Scene, check_pairs: bool) -> (Diagnostics, Diagnostics) {
                 .help("ask for fewer particles (a smaller `count` or `mass`)"),
             );
         }
+        total += requested;
         if let Amount::Count(0) = ins.amount {
             warnings.push(
                 Diagnostic::warning(format!("insert `{}` places no particles", ins.name))
@@ -623,7 +630,31 @@ fn validate(scene: &Scene, check_pairs: bool) -> (Diagnostics, Diagnostics) {
             );
         }
     }
+    let need = total * BYTES_PER_PARTICLE as Real;
+    if let Some(avail) = available_memory()
+        && need > avail
+        && total <= MAX_INSERT_PARTICLES
+    {
+        errors.push(
+            Diagnostic::error(format!(
+                "the deck asks for {total:.3e} particles: about {:.1} GiB of engine memory ({BYTES_PER_PARTICLE} bytes per particle), but only {:.1} GiB are available",
+                need / GIB,
+                avail / GIB
+            ))
+            .help("ask for fewer particles, or run on a machine with more memory"),
+        );
+    }
     (errors, warnings)
+}
+
+const GIB: Real = 1024.0 * 1024.0 * 1024.0;
+
+/// Memory the system can give this process now (Linux `MemAvailable`), bytes.
+fn available_memory() -> Option<Real> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: Real = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024.0)
 }
 
 /// Derive per-pair constants and feature switches for a scene.

@@ -1,17 +1,13 @@
 //! `demdeck check`: the resolved scene and plan as text, plus the checks that need a trial
 //! insertion (does the region hold the requested particles?).
 
-use super::build::{MAX_STEP_FRACTION, contact_durations};
+use super::build::{BYTES_PER_PARTICLE, MAX_STEP_FRACTION, contact_durations};
 use super::plan::Plan;
 use super::{Amount, Region, Scene, Side, Stage, WallShape};
 use crate::deck::diagnostic::{Diagnostic, Diagnostics};
 use crate::deck::source::SourceMap;
 use crate::math::{Real, Vec3};
 use std::fmt::Write as _;
-
-/// Bytes of engine memory per particle (state, neighbour list entries with history at
-/// about 8 neighbours, wall history), used for the estimate `check` prints.
-const BYTES_PER_PARTICLE: usize = 900;
 
 /// Everything `demdeck check` verifies: the deck itself, trial insertions, and that the
 /// dumps can be written under `out_dir`. On success: the scene, particles per insertion,
@@ -86,6 +82,29 @@ fn estimate(scene: &Scene, i: usize) -> usize {
             .map(|(t, f)| (f * m / scene.templates[*t as usize].mass).round() as usize)
             .sum(),
     }
+}
+
+/// The constants of one contact type and the time step as a fraction of its duration.
+fn pair_line(o: &mut String, what: &str, p: &super::PairParams, dt: Real) {
+    let _ = writeln!(
+        o,
+        "  {what:<22} kn {:.3e} N/m, kt {:.3e} N/m, gamma_n {:.3e} kg/s, mu {}, muroll {:.3e} m, m_eff {:.3e} kg, t_n {:.4e} s, dt/t_n {:.4}",
+        p.kn,
+        p.kt,
+        p.gamma_n,
+        p.mu,
+        p.muroll,
+        p.meff,
+        p.tn,
+        dt / p.tn
+    );
+}
+
+/// Rayleigh time t_R = pi R sqrt(rho/G) / (0.1631 nu + 0.8766) of a template's material.
+fn rayleigh_time(scene: &Scene, t: &super::Template) -> Real {
+    let m = &scene.materials[t.material as usize];
+    std::f64::consts::PI * t.radius * (m.density / m.shear_modulus()).sqrt()
+        / (0.1631 * m.poisson + 0.8766)
 }
 
 fn mm(x: Real) -> String {
@@ -180,33 +199,21 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
     for i in 0..plan.n_types {
         for j in i..plan.n_types {
             if let Some(p) = plan.pair(i as u16, j as u16) {
-                let _ = writeln!(
-                    o,
-                    "  {:<22} kn {:.3e} N/m, kt {:.3e} N/m, gamma_n {:.3e} kg/s, mu {}, muroll {:.3e} m, m_eff {:.3e} kg, t_n {:.4e} s",
-                    format!("{} / {}", names[i], names[j]),
-                    p.kn,
-                    p.kt,
-                    p.gamma_n,
-                    p.mu,
-                    p.muroll,
-                    p.meff,
-                    p.tn
+                pair_line(
+                    &mut o,
+                    &format!("{} / {}", names[i], names[j]),
+                    p,
+                    scene.timestep,
                 );
             }
         }
         for (w, wn) in walls.iter().enumerate() {
             if let Some(p) = plan.wall(i as u16, w) {
-                let _ = writeln!(
-                    o,
-                    "  {:<22} kn {:.3e} N/m, kt {:.3e} N/m, gamma_n {:.3e} kg/s, mu {}, muroll {:.3e} m, m_eff {:.3e} kg, t_n {:.4e} s",
-                    format!("{} / wall {}", names[i], wn),
-                    p.kn,
-                    p.kt,
-                    p.gamma_n,
-                    p.mu,
-                    p.muroll,
-                    p.meff,
-                    p.tn
+                pair_line(
+                    &mut o,
+                    &format!("{} / wall {}", names[i], wn),
+                    p,
+                    scene.timestep,
                 );
             }
         }
@@ -262,6 +269,15 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
             o,
             "  about {:.0} steps per contact",
             short.tn / scene.timestep
+        );
+    }
+    for t in scene.templates.values() {
+        let tr = rayleigh_time(scene, t);
+        let _ = writeln!(
+            o,
+            "  Rayleigh time of {}: t_R = {tr:.4e} s, dt/t_R = {:.4} (Hertzian codes ask for 0.1-0.3; with k_n = const the limit is t_n)",
+            t.name,
+            scene.timestep / tr
         );
     }
     let _ = writeln!(o, "  skin = {}", mm(scene.skin));
