@@ -165,8 +165,8 @@ impl<'a> Driver<'a> {
             if self.interrupted {
                 break;
             }
-            let start = self.eng.time();
-            match stage {
+            let (start, steps0, wall0) = (self.eng.time(), self.eng.steps(), Instant::now());
+            let (kind, rest_reached, placed) = match stage {
                 Stage::Insert(i) => {
                     let ins = &self.scene.inserts[*i];
                     let placed = self.eng.insert(*i).map_err(|s| {
@@ -180,24 +180,15 @@ impl<'a> Driver<'a> {
                             .into(),
                         )
                     })?;
-                    self.stages.push(StageSummary {
-                        kind: "insert",
-                        start_s: start,
-                        end_s: start,
-                        rest_reached: None,
-                        placed: Some(placed),
-                    });
+                    ("insert", None, Some(placed))
                 }
-                Stage::RemoveWall(w) => self.eng.remove_wall(*w),
+                Stage::RemoveWall(w) => {
+                    self.eng.remove_wall(*w);
+                    ("remove_wall", None, None)
+                }
                 Stage::Run { duration, .. } => {
                     self.integrate(start + duration, None)?;
-                    self.stages.push(StageSummary {
-                        kind: "run",
-                        start_s: start,
-                        end_s: self.eng.time(),
-                        rest_reached: None,
-                        placed: None,
-                    });
+                    ("run", None, None)
                 }
                 Stage::RunUntilRest {
                     kinetic, hold, max, ..
@@ -205,15 +196,18 @@ impl<'a> Driver<'a> {
                     let threshold = kinetic
                         .unwrap_or_else(|| 0.5 * self.total_mass() * REST_SPEED * REST_SPEED);
                     let rest = self.integrate(start + max, Some((threshold, *hold)))?;
-                    self.stages.push(StageSummary {
-                        kind: "run_until_rest",
-                        start_s: start,
-                        end_s: self.eng.time(),
-                        rest_reached: Some(rest),
-                        placed: None,
-                    });
+                    ("run_until_rest", Some(rest), None)
                 }
-            }
+            };
+            self.stages.push(StageSummary {
+                kind,
+                start_s: start,
+                end_s: self.eng.time(),
+                steps: self.eng.steps() - steps0,
+                wall_s: wall0.elapsed().as_secs_f64(),
+                rest_reached,
+                placed,
+            });
         }
         if self.interrupted {
             self.write_outputs(true)?;

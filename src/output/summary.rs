@@ -41,6 +41,9 @@ pub struct StageSummary {
     pub kind: &'static str,
     pub start_s: f64,
     pub end_s: f64,
+    pub steps: u64,
+    /// Wall-clock seconds the stage took (benchmarks time a settled stretch this way).
+    pub wall_s: f64,
     /// For `run until rest`: whether rest was reached before `max`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rest_reached: Option<bool>,
