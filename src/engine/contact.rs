@@ -1,8 +1,9 @@
 //! The contact law of paper-notes.md: linear spring-dashpot normal force with the plain
 //! (restitution-exact) dashpot, tangential spring with history and Coulomb cap, constant
 //! directional torque rolling friction. Tangential and rolling parts are compile-time
-//! branches (`TANG`, `ROLL`), chosen once per scene from the plan.
+//! branches (`TANG`, `ROLL`, and `PER` for minimum images), chosen once per scene.
 
+use super::periodic::Periodic;
 use super::state::State;
 use crate::math::{Real, Vec3};
 use crate::scene::PairParams;
@@ -101,17 +102,22 @@ pub fn law<const TANG: bool, const ROLL: bool>(
 
 /// Contact of particles `i` and `j`. Returns the overlap and the force, or `None` (and a
 /// cleared history) when they do not touch or their templates have no law. Only positions
-/// and radii are read before the touch test.
+/// and radii are read before the touch test. With `PER` the separation is the minimum image.
 #[inline(always)]
-pub fn pair<const TANG: bool, const ROLL: bool>(
+#[allow(clippy::too_many_arguments)]
+pub fn pair<const TANG: bool, const ROLL: bool, const PER: bool>(
     plan: &Plan,
     s: &State,
     (i, j): (usize, usize),
     hist: &mut Vec3,
     hist_dt: Real,
     dt: Real,
+    per: &Periodic,
 ) -> Option<(Real, PairForce)> {
-    let d = s.x[i] - s.x[j];
+    let mut d = s.x[i] - s.x[j];
+    if PER {
+        d = per.image(d);
+    }
     let dist2 = d.norm_squared();
     let (ri, rj) = (s.radius[i], s.radius[j]);
     let rs = ri + rj;

@@ -1,18 +1,23 @@
 //! Velocity Verlet for spheres (LIGGGHTS `nve/sphere`): half kick, drift, half kick of the
-//! angular velocity; the second half kick after the forces. Guards are folded in.
+//! angular velocity; the second half kick after the forces. Guards and the periodic wrap
+//! are folded in.
 
+use super::periodic::Periodic;
 use super::state::State;
 use crate::math::{Real, Vec3};
 use crate::scene::Aabb;
 use rayon::prelude::*;
 
-/// First half: v += dt/2 f/m; x += dt v; w += dt/2 T/I. Returns the largest squared
-/// displacement since the last neighbour build and the number of particles now outside
-/// the domain.
+/// First half: v += dt/2 f/m; x += dt v; w += dt/2 T/I; wrap along periodic axes,
+/// shifting `x_build` with the particle so that `x - x_build` stays the unwrapped
+/// displacement. Returns the largest squared displacement since the last neighbour build
+/// and the number of particles now outside `removal` (the domain, unbounded along
+/// periodic axes).
 pub fn initial(
     st: &mut State,
-    x_build: &[Vec3],
-    domain: &Aabb,
+    x_build: &mut [Vec3],
+    removal: &Aabb,
+    per: &Periodic,
     dt: Real,
     min_len: usize,
 ) -> (Real, usize) {
@@ -28,16 +33,24 @@ pub fn initial(
         ..
     } = st;
     let (f, torque, inv_mass, inv_inertia) = (&*f, &*torque, &*inv_mass, &*inv_inertia);
-    (x.par_iter_mut(), v.par_iter_mut(), w.par_iter_mut())
+    (
+        x.par_iter_mut(),
+        v.par_iter_mut(),
+        w.par_iter_mut(),
+        x_build.par_iter_mut(),
+    )
         .into_par_iter()
         .enumerate()
         .with_min_len(min_len)
-        .map(|(i, (x, v, w))| {
+        .map(|(i, (x, v, w, xb))| {
             *v += f[i] * (h * inv_mass[i]);
             *x += *v * dt;
             *w += torque[i] * (h * inv_inertia[i]);
-            let out = (0..3).any(|a| x[a] < domain.lo[a] || x[a] > domain.hi[a]);
-            ((*x - x_build[i]).norm_squared(), out as usize)
+            if per.any {
+                *xb += per.wrap(x);
+            }
+            let out = (0..3).any(|a| x[a] < removal.lo[a] || x[a] > removal.hi[a]);
+            ((*x - *xb).norm_squared(), out as usize)
         })
         .reduce(|| (0.0, 0), |a, b| (a.0.max(b.0), a.1 + b.1))
 }

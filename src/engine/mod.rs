@@ -8,6 +8,8 @@
 //! eng.kinetic_energy(); eng.max_overlap_ratio(); eng.contact_count(); eng.counters()
 //! ```
 //!
+//! Walls with motion laws are moved to their pose at the time the forces are evaluated;
+//! `scene.periodic` axes wrap (see `periodic::check` for the period the grid needs).
 //! Results are bit-identical for any number of rayon threads: every pass computes each
 //! item independently (per pair slot or per particle) and sums in a fixed order.
 
@@ -17,17 +19,20 @@ mod guard;
 pub mod insert;
 mod integrate;
 pub mod neighbor;
+pub mod periodic;
 pub mod state;
 mod step;
 pub mod walls;
 
 pub use counters::Counters;
 pub use insert::{InsertShort, place};
+pub use periodic::Periodic;
 pub use state::State;
 
+use crate::deck::Diagnostic;
 use crate::math::{Real, Vec3};
 use crate::scene::plan::Plan;
-use crate::scene::{Scene, TemplateId};
+use crate::scene::{Aabb, Scene, TemplateId};
 use contact::PairForce;
 use neighbor::NeighborList;
 use walls::WallGeom;
@@ -44,6 +49,11 @@ pub struct Engine<'a> {
     scene: &'a Scene,
     plan: &'a Plan,
     walls: Vec<WallGeom>,
+    /// Some wall has motion laws (otherwise no pose is evaluated at all).
+    any_moving: bool,
+    per: Periodic,
+    /// Particles outside this box are removed: the domain, unbounded along periodic axes.
+    removal: Aabb,
     /// Wall-history slots per particle (all facets of all walls; at least 1).
     n_facets: usize,
     nl: NeighborList,
@@ -65,23 +75,36 @@ pub struct Engine<'a> {
 }
 
 impl<'a> Engine<'a> {
-    /// Empty state at time 0.
+    /// Empty state at time 0. Panics with [`periodic::check`]'s message when a periodic
+    /// period is too short for the neighbour grid (the scene validator refuses such decks).
     pub fn new(scene: &'a Scene, plan: &'a Plan) -> Self {
+        Self::try_new(scene, plan).unwrap_or_else(|d| panic!("{}", d.message))
+    }
+
+    /// Empty state at time 0, or the error of [`periodic::check`].
+    pub fn try_new(scene: &'a Scene, plan: &'a Plan) -> Result<Self, Diagnostic> {
+        if let Some(d) = periodic::check(scene) {
+            return Err(d);
+        }
         let mut facet0 = 0;
-        let walls = scene
+        let walls: Vec<WallGeom> = scene
             .walls
             .values()
             .map(|w| {
-                let g = WallGeom::new(&w.shape, facet0);
+                let g = WallGeom::new(&w.shape, !w.motions.is_empty(), facet0);
                 facet0 += g.n_facets();
                 g
             })
             .collect();
-        Engine {
+        let per = Periodic::new(scene);
+        Ok(Engine {
             state: State::default(),
             scene,
             plan,
+            any_moving: walls.iter().any(|w| w.moving),
             walls,
+            per,
+            removal: per.removal_box(),
             n_facets: facet0.max(1),
             nl: NeighborList::default(),
             pair_out: Vec::new(),
@@ -96,7 +119,7 @@ impl<'a> Engine<'a> {
             contacts: 0,
             max_overlap: 0.0,
             counters: Counters::default(),
-        }
+        })
     }
 
     /// Perform `scene.inserts[index]` against the current particles. When not all fit, the
@@ -118,8 +141,9 @@ impl<'a> Engine<'a> {
         }
     }
 
-    /// Add one particle; returns its id.
-    pub fn add_particle(&mut self, template: TemplateId, x: Vec3, v: Vec3, w: Vec3) -> u64 {
+    /// Add one particle; returns its id. Its position is wrapped along periodic axes.
+    pub fn add_particle(&mut self, template: TemplateId, mut x: Vec3, v: Vec3, w: Vec3) -> u64 {
+        self.per.wrap(&mut x);
         let id = self.next_id;
         self.next_id += 1;
         let tpl = &self.scene.templates[template as usize];
@@ -162,7 +186,7 @@ impl<'a> Engine<'a> {
         let mut e: Real = (0..s.len()).map(|i| -s.mass[i] * g.dot(&s.x[i])).sum();
         for k in 0..self.nl.n_pairs() {
             let (i, j) = (self.nl.pi[k] as usize, self.nl.pj[k] as usize);
-            let delta = s.radius[i] + s.radius[j] - (s.x[i] - s.x[j]).norm();
+            let delta = s.radius[i] + s.radius[j] - self.per.image(s.x[i] - s.x[j]).norm();
             if let (true, Some(p)) = (delta > 0.0, self.plan.pair(s.template[i], s.template[j])) {
                 e += 0.5 * p.kn * delta * delta;
             }
@@ -228,7 +252,7 @@ impl<'a> Engine<'a> {
         for k in slots {
             let (a, b) = (self.nl.pi[k] as usize, self.nl.pj[k] as usize);
             let j = if a == i { b } else { a };
-            let delta = s.radius[i] + s.radius[j] - (s.x[i] - s.x[j]).norm();
+            let delta = s.radius[i] + s.radius[j] - self.per.image(s.x[i] - s.x[j]).norm();
             if let (true, Some(p)) = (delta > 0.0, self.plan.pair(s.template[i], s.template[j])) {
                 let ratio = delta / (2.0 * s.radius[i].min(s.radius[j]));
                 consider(&|| format!("particle {}", s.id[j]), ratio, p.tn);

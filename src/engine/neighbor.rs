@@ -1,7 +1,9 @@
-//! Neighbour search: a uniform cell grid over the particles' bounding box, Verlet half
-//! lists (each pair once, j > i, sorted by j) with a skin, the transposed index used for
-//! deterministic per-particle accumulation, and tangential history carried across builds.
+//! Neighbour search: a uniform cell grid over the particles' bounding box (over exactly
+//! the period along periodic axes, wrapping there), Verlet half lists (each pair once,
+//! j > i, sorted by j) with a skin, the transposed index used for deterministic
+//! per-particle accumulation, and tangential history carried across builds.
 
+use super::periodic::Periodic;
 use crate::math::{Real, Vec3};
 use crate::scene::TemplateId;
 use crate::scene::plan::Plan;
@@ -30,8 +32,10 @@ pub struct NeighborList {
 
 struct Grid {
     lo: Vec3,
-    inv: Real,
+    /// Inverse cell size per axis.
+    inv: Vec3,
     dims: [usize; 3],
+    periodic: [bool; 3],
 }
 
 impl Grid {
@@ -39,12 +43,28 @@ impl Grid {
         let mut c = [0; 3];
         for a in 0..3 {
             // `as usize` saturates (negative, NaN -> 0), so this never panics.
-            c[a] = (((x[a] - self.lo[a]) * self.inv) as usize).min(self.dims[a] - 1);
+            c[a] = (((x[a] - self.lo[a]) * self.inv[a]) as usize).min(self.dims[a] - 1);
         }
         c
     }
     fn index(&self, c: [usize; 3]) -> usize {
         (c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]
+    }
+    /// The cells at -1, 0, +1 around coordinate `c` along axis `a` (wrapped on periodic
+    /// axes, where there are at least three distinct ones), and how many there are.
+    fn around(&self, a: usize, c: usize) -> ([usize; 3], usize) {
+        let d = self.dims[a];
+        if self.periodic[a] {
+            ([(c + d - 1) % d, c, (c + 1) % d], 3)
+        } else {
+            let mut out = [0; 3];
+            let mut k = 0;
+            for x in c.saturating_sub(1)..(c + 2).min(d) {
+                out[k] = x;
+                k += 1;
+            }
+            (out, k)
+        }
     }
 }
 
@@ -55,7 +75,9 @@ impl NeighborList {
 
     /// Rebuild from positions. The old lists' history is carried over: `remap` maps old
     /// particle indices to new ones (`u32::MAX` = removed) when particles were removed;
-    /// `None` means old indices are unchanged (particles may have been appended).
+    /// `None` means old indices are unchanged (particles may have been appended). Along
+    /// periodic axes positions must lie in `[lo, hi)` and distances are minimum images.
+    #[allow(clippy::too_many_arguments)]
     pub fn rebuild(
         &mut self,
         x: &[Vec3],
@@ -64,9 +86,10 @@ impl NeighborList {
         plan: &Plan,
         skin: Real,
         remap: Option<&[u32]>,
+        per: &Periodic,
     ) {
         let n = x.len();
-        let grid = self.bin(x, r, skin);
+        let grid = self.bin(x, r, skin, per);
         let grid = &grid;
         let (cell_start, in_cell) = (&self.cell_start, &self.in_cell);
         let cell_of = &self.cell_of;
@@ -80,9 +103,12 @@ impl NeighborList {
                 let cx = c % grid.dims[0];
                 let cy = (c / grid.dims[0]) % grid.dims[1];
                 let cz = c / (grid.dims[0] * grid.dims[1]);
-                for z in cz.saturating_sub(1)..(cz + 2).min(grid.dims[2]) {
-                    for y in cy.saturating_sub(1)..(cy + 2).min(grid.dims[1]) {
-                        for xx in cx.saturating_sub(1)..(cx + 2).min(grid.dims[0]) {
+                let (zs, nz) = grid.around(2, cz);
+                let (ys, ny) = grid.around(1, cy);
+                let (xs, nx) = grid.around(0, cx);
+                for &z in &zs[..nz] {
+                    for &y in &ys[..ny] {
+                        for &xx in &xs[..nx] {
                             let cell = grid.index([xx, y, z]);
                             let range = cell_start[cell] as usize..cell_start[cell + 1] as usize;
                             for &j in &in_cell[range] {
@@ -91,7 +117,11 @@ impl NeighborList {
                                     continue;
                                 }
                                 let cut = r[i] + r[j] + skin;
-                                if (x[i] - x[j]).norm_squared() < cut * cut {
+                                let mut d = x[i] - x[j];
+                                if per.any {
+                                    d = per.image(d);
+                                }
+                                if d.norm_squared() < cut * cut {
                                     js.push(j as u32);
                                 }
                             }
@@ -133,8 +163,10 @@ impl NeighborList {
         self.transpose(n);
     }
 
-    /// Counting sort of the particles into cells of size >= 2 r_max + skin.
-    fn bin(&mut self, x: &[Vec3], r: &[Real], skin: Real) -> Grid {
+    /// Counting sort of the particles into cells of size >= 2 r_max + skin. Along periodic
+    /// axes the grid spans the period in a whole number (>= 3, see `periodic::check`) of
+    /// cells.
+    fn bin(&mut self, x: &[Vec3], r: &[Real], skin: Real, per: &Periodic) -> Grid {
         let n = x.len();
         let (mut lo, mut hi) = (
             Vec3::repeat(Real::INFINITY),
@@ -149,22 +181,53 @@ impl NeighborList {
             hi = Vec3::zeros();
         }
         let rmax = r.iter().copied().fold(0.0, Real::max);
-        let mut cell = (2.0 * rmax + skin).max(Real::MIN_POSITIVE);
+        let cell0 = (2.0 * rmax + skin).max(Real::MIN_POSITIVE);
+        for a in 0..3 {
+            if per.axes[a] {
+                lo[a] = per.lo[a];
+                hi[a] = per.hi[a];
+                assert!(
+                    per.len[a] >= super::periodic::MIN_CELLS as Real * cell0,
+                    "periodic period {} m along axis {a} is shorter than {} cells of {cell0} m \
+                     (periodic::check should have refused the scene)",
+                    per.len[a],
+                    super::periodic::MIN_CELLS
+                );
+            }
+        }
         let ext = hi - lo;
+        let mut cell = cell0;
         // Sparse scenes (a few particles spread wide) would need huge grids: grow the cells
-        // until there are at most a few per particle.
+        // until there are at most a few per particle (never below 3 along a period, which
+        // ends the loop: 27 cells always fit).
         let dims = loop {
-            let d = [0, 1, 2].map(|a| ((ext[a] / cell) as usize).clamp(1, 1 << 20));
+            let d = [0, 1, 2].map(|a| {
+                let k = ((ext[a] / cell) as usize).clamp(1, 1 << 20);
+                if per.axes[a] {
+                    k.max(super::periodic::MIN_CELLS)
+                } else {
+                    k
+                }
+            });
             if d[0] * d[1] * d[2] <= 4 * n + 64 {
                 break d;
             }
             cell *= 1.5;
         };
-        // Cells at least `cell` wide: the last cell absorbs the remainder.
+        // Cells at least `cell` wide: the last cell absorbs the remainder; along a period
+        // the cells divide it exactly, so the wrap-around neighbour is a whole cell.
+        let inv = Vec3::from_fn(|a, _| {
+            if per.axes[a] {
+                dims[a] as Real / ext[a]
+            } else {
+                1.0 / cell
+            }
+        });
         let grid = Grid {
             lo,
-            inv: 1.0 / cell,
+            inv,
             dims,
+            periodic: per.axes,
         };
         let ncell = dims[0] * dims[1] * dims[2];
         self.cell_of.clear();
@@ -258,6 +321,59 @@ mod tests {
         }
     }
 
+    fn open() -> Periodic {
+        Periodic::from_domain(
+            crate::scene::Aabb {
+                lo: Vec3::zeros(),
+                hi: Vec3::repeat(1.0),
+            },
+            [false; 3],
+        )
+    }
+
+    #[test]
+    fn periodic_lists_match_brute_force_minimum_images() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let n = 2000;
+        let per = Periodic::from_domain(
+            crate::scene::Aabb {
+                lo: Vec3::new(-0.2, 0.0, 0.0),
+                hi: Vec3::new(0.3, 0.4, 0.05),
+            },
+            [true, true, false],
+        );
+        let x: Vec<Vec3> = (0..n)
+            .map(|_| {
+                Vec3::new(
+                    -0.2 + 0.5 * rng.random::<Real>(),
+                    0.4 * rng.random::<Real>(),
+                    0.05 * rng.random::<Real>(),
+                )
+            })
+            .collect();
+        let r: Vec<Real> = (0..n)
+            .map(|_| 0.004 + 0.01 * rng.random::<Real>())
+            .collect();
+        let skin = 0.002;
+        let mut nl = NeighborList::default();
+        nl.rebuild(&x, &r, &vec![0; n], &plan(), skin, None, &per);
+        let mut expected = Vec::new();
+        for i in 0..n {
+            for j in i + 1..n {
+                if per.image(x[i] - x[j]).norm() < r[i] + r[j] + skin {
+                    expected.push((i as u32, j as u32));
+                }
+            }
+        }
+        let got: Vec<(u32, u32)> = nl.pi.iter().copied().zip(nl.pj.iter().copied()).collect();
+        let across = expected
+            .iter()
+            .filter(|&&(i, j)| (x[i as usize] - x[j as usize]).norm() > 0.05)
+            .count();
+        assert!(across > 10, "only {across} pairs across the boundary");
+        assert_eq!(got, expected);
+    }
+
     #[test]
     fn lists_match_brute_force_and_carry_history_through_removal() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
@@ -271,7 +387,7 @@ mod tests {
         let t = vec![0; n];
         let skin = 0.002;
         let mut nl = NeighborList::default();
-        nl.rebuild(&x, &r, &t, &plan(), skin, None);
+        nl.rebuild(&x, &r, &t, &plan(), skin, None, &open());
         let mut expected = Vec::new();
         for i in 0..n {
             for j in i + 1..n {
@@ -302,7 +418,15 @@ mod tests {
         }
         let x2: Vec<Vec3> = old.iter().map(|&i| x[i]).collect();
         let r2: Vec<Real> = old.iter().map(|&i| r[i]).collect();
-        nl.rebuild(&x2, &r2, &t[..old.len()], &plan(), skin, Some(&map));
+        nl.rebuild(
+            &x2,
+            &r2,
+            &t[..old.len()],
+            &plan(),
+            skin,
+            Some(&map),
+            &open(),
+        );
         assert!(nl.n_pairs() > 1000);
         for k in 0..nl.n_pairs() {
             let (i, j) = (old[nl.pi[k] as usize], old[nl.pj[k] as usize]);

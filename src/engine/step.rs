@@ -5,6 +5,7 @@ use super::state::State;
 use super::{Engine, PAR_PAIRS, PAR_PARTICLES, guard, integrate, min_len, walls};
 use crate::deck::Diagnostic;
 use crate::math::{Real, Vec3};
+use crate::scene::motion;
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -46,15 +47,21 @@ impl Engine<'_> {
         // gravity -> final_integrate. Like LIGGGHTS's setup(), forces are first evaluated
         // (without advancing contact history) when particles were added.
         if !self.forces_valid {
-            self.forces(0.0, true, self.time())?;
+            self.forces(0.0, true, self.time(), self.time())?;
             self.forces_valid = true;
         }
         let dt = self.plan.dt;
         let t = Instant::now();
         let (ml, par) = min_len(self.state.len(), PAR_PARTICLES);
         self.counters.parallel_passes += par as u64;
-        let (disp2, out) =
-            integrate::initial(&mut self.state, &self.x_build, &self.scene.domain, dt, ml);
+        let (disp2, out) = integrate::initial(
+            &mut self.state,
+            &mut self.x_build,
+            &self.removal,
+            &self.per,
+            dt,
+            ml,
+        );
         self.counters.integrate += t.elapsed();
         let half_skin = 0.5 * self.scene.skin;
         if out > 0 {
@@ -62,7 +69,7 @@ impl Engine<'_> {
         } else if self.need_rebuild || disp2 > half_skin * half_skin {
             self.rebuild(None);
         }
-        self.forces(dt, false, self.time() + dt)?;
+        self.forces(dt, false, self.time() + dt, self.time() + 0.5 * dt)?;
         let t = Instant::now();
         let (ml, par) = min_len(self.state.len(), PAR_PARTICLES);
         self.counters.parallel_passes += par as u64;
@@ -82,7 +89,7 @@ impl Engine<'_> {
     /// Delete the particles outside the domain (as LIGGGHTS deletes lost atoms) and
     /// rebuild the lists, carrying the survivors' history.
     fn remove_outside(&mut self) {
-        let d = self.scene.domain;
+        let d = self.removal;
         let keep: Vec<bool> = (self.state.x.iter())
             .map(|x| (0..3).all(|a| x[a] >= d.lo[a] && x[a] <= d.hi[a]))
             .collect();
@@ -113,6 +120,7 @@ impl Engine<'_> {
             self.plan,
             self.scene.skin,
             remap,
+            &self.per,
         );
         self.x_build.copy_from_slice(&s.x);
         self.need_rebuild = false;
@@ -120,22 +128,55 @@ impl Engine<'_> {
         self.counters.neighbor += t.elapsed();
     }
 
+    /// Move the walls with motion laws to their place at `time`, with the velocities at
+    /// `v_time`.
+    fn move_walls(&mut self, time: Real, v_time: Real) {
+        for (g, w) in self.walls.iter_mut().zip(self.scene.walls.values()) {
+            if g.moving && !g.removed {
+                let mut pose = motion::pose(&w.motions, time);
+                if v_time != time {
+                    let at_v = motion::pose(&w.motions, v_time);
+                    pose.velocity = at_v.velocity;
+                    pose.omega = at_v.omega;
+                }
+                g.set_pose(pose);
+            }
+        }
+    }
+
     /// Clear and evaluate all forces: pairs, walls, gravity; then the overlap guard.
-    /// `hist_dt` is the history advance (0 at setup), `time` the time for diagnostics.
-    fn forces(&mut self, hist_dt: Real, at_setup: bool, time: Real) -> Result<(), Diagnostic> {
+    /// `hist_dt` is the history advance (0 at setup), `time` the time of the positions
+    /// (the walls' place) and for diagnostics, `v_time` the time of the velocities. In
+    /// velocity Verlet the forces at t + dt see the half-step velocities v(t + dt/2), so
+    /// the walls' velocities are taken at t + dt/2 too: with v_wall(t + dt) a particle
+    /// riding a decelerating plate would feel a spurious damping force gamma_n a dt/2.
+    fn forces(
+        &mut self,
+        hist_dt: Real,
+        at_setup: bool,
+        time: Real,
+        v_time: Real,
+    ) -> Result<(), Diagnostic> {
         if self.need_rebuild {
             self.rebuild(None);
         }
         let t = Instant::now();
-        let pw = match (self.plan.tangential, self.plan.rolling) {
-            (false, false) => self.pairs::<false, false>(hist_dt),
-            (true, false) => self.pairs::<true, false>(hist_dt),
-            (false, true) => self.pairs::<false, true>(hist_dt),
-            (true, true) => self.pairs::<true, true>(hist_dt),
+        let pw = match (self.plan.tangential, self.plan.rolling, self.per.any) {
+            (false, false, false) => self.pairs::<false, false, false>(hist_dt),
+            (true, false, false) => self.pairs::<true, false, false>(hist_dt),
+            (false, true, false) => self.pairs::<false, true, false>(hist_dt),
+            (true, true, false) => self.pairs::<true, true, false>(hist_dt),
+            (false, false, true) => self.pairs::<false, false, true>(hist_dt),
+            (true, false, true) => self.pairs::<true, false, true>(hist_dt),
+            (false, true, true) => self.pairs::<false, true, true>(hist_dt),
+            (true, true, true) => self.pairs::<true, true, true>(hist_dt),
         };
         self.accumulate();
         self.counters.pair += t.elapsed();
         let t = Instant::now();
+        if self.any_moving {
+            self.move_walls(time, v_time);
+        }
         let ww = match (self.plan.tangential, self.plan.rolling) {
             (false, false) => self.wall_pass::<false, false>(hist_dt),
             (true, false) => self.wall_pass::<true, false>(hist_dt),
@@ -161,12 +202,12 @@ impl Engine<'_> {
     }
 
     /// The pair kernel over all list slots, into the per-slot force buffer.
-    fn pairs<const T: bool, const R: bool>(&mut self, hist_dt: Real) -> Worst {
+    fn pairs<const T: bool, const R: bool, const P: bool>(&mut self, hist_dt: Real) -> Worst {
         let n = self.nl.n_pairs();
         self.pair_out.resize(n, PairForce::default());
         let (ml, par) = min_len(n, PAR_PAIRS);
         self.counters.parallel_passes += par as u64;
-        let (s, plan) = (&self.state, self.plan);
+        let (s, plan, per) = (&self.state, self.plan, &self.per);
         let dt = plan.dt;
         let (pi, pj) = (&self.nl.pi, &self.nl.pj);
         (self.nl.hist.par_iter_mut(), self.pair_out.par_iter_mut())
@@ -175,7 +216,7 @@ impl Engine<'_> {
             .with_min_len(ml)
             .map(|(k, (h, o))| {
                 let (i, j) = (pi[k] as usize, pj[k] as usize);
-                let c = contact::pair::<T, R>(plan, s, (i, j), h, hist_dt, dt);
+                let c = contact::pair::<T, R, P>(plan, s, (i, j), h, hist_dt, dt, per);
                 match c {
                     None => {
                         *o = PairForce::default();

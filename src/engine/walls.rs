@@ -1,15 +1,23 @@
 //! Wall geometry (plane, finite cylinder, closed box) as facets with a signed distance and
-//! a normal towards the particle side, and the particle-wall contact.
+//! a normal towards the particle side, moved by the wall's motion laws, and the
+//! particle-wall contact.
 
 use super::contact::law;
 use crate::math::{Real, Vec3};
+use crate::scene::motion::Pose;
 use crate::scene::{PairParams, Side, WallShape};
 
-/// A wall prepared for the engine: unit normals, and the first slot of its facets in the
-/// per-particle wall-history row.
+/// A wall prepared for the engine: unit normals, its current pose, and the first slot of
+/// its facets in the per-particle wall-history row.
 #[derive(Clone, Debug)]
 pub struct WallGeom {
+    /// Geometry at the current pose.
     shape: Geom,
+    /// Geometry as the deck placed it (the pose's reference).
+    base: Geom,
+    /// Has motion laws: its pose is re-evaluated every step. Static walls skip all of it.
+    pub moving: bool,
+    pose: Pose,
     pub facet0: usize,
     /// Removed by a `remove` stage: no longer touched.
     pub removed: bool,
@@ -23,9 +31,11 @@ enum Geom {
         p: Vec3,
         n: Vec3,
     },
+    /// Axis through `c` along the unit `a` (any direction: a rotation about another axis
+    /// turns it); `lo..hi` is the extent along `a` measured from `c`.
     Cyl {
-        axis: usize,
         c: Vec3,
+        a: Vec3,
         r: Real,
         lo: Real,
         hi: Real,
@@ -35,9 +45,39 @@ enum Geom {
     Box([(Vec3, Vec3); 6]),
 }
 
+impl Geom {
+    /// This geometry carried by `pose` (points moved, directions rotated).
+    fn moved(&self, pose: &Pose) -> Geom {
+        match *self {
+            Geom::Plane { p, n } => Geom::Plane {
+                p: pose.apply(p),
+                n: pose.rotate(n),
+            },
+            Geom::Cyl {
+                c,
+                a,
+                r,
+                lo,
+                hi,
+                inside,
+            } => Geom::Cyl {
+                c: pose.apply(c),
+                a: pose.rotate(a),
+                r,
+                lo,
+                hi,
+                inside,
+            },
+            Geom::Box(ref planes) => {
+                Geom::Box(planes.map(|(p, n)| (pose.apply(p), pose.rotate(n))))
+            }
+        }
+    }
+}
+
 impl WallGeom {
-    pub fn new(shape: &WallShape, facet0: usize) -> Self {
-        let shape = match *shape {
+    pub fn new(shape: &WallShape, moving: bool, facet0: usize) -> Self {
+        let base = match *shape {
             WallShape::Plane { point, normal } => Geom::Plane {
                 p: point,
                 n: normal.normalize(),
@@ -52,9 +92,11 @@ impl WallGeom {
             } => {
                 let mut c = center;
                 c[axis] = 0.0;
+                let mut a = Vec3::zeros();
+                a[axis] = 1.0;
                 Geom::Cyl {
-                    axis,
                     c,
+                    a,
                     r: radius,
                     lo,
                     hi,
@@ -68,10 +110,19 @@ impl WallGeom {
             })),
         };
         WallGeom {
-            shape,
+            shape: base.clone(),
+            base,
+            moving,
+            pose: Pose::REST,
             facet0,
             removed: false,
         }
+    }
+
+    /// Move the wall to `pose` (its pose at the time the forces are evaluated).
+    pub fn set_pose(&mut self, pose: Pose) {
+        self.shape = self.base.moved(&pose);
+        self.pose = pose;
     }
 
     pub fn n_facets(&self) -> usize {
@@ -88,18 +139,19 @@ impl WallGeom {
         match self.shape {
             Geom::Plane { p, n } => ((x - p).dot(&n), n),
             Geom::Cyl {
-                axis,
                 c,
+                a,
                 r,
                 lo,
                 hi,
                 inside,
             } => {
-                if x[axis] < lo || x[axis] > hi {
+                let rel = x - c;
+                let s = rel.dot(&a);
+                if s < lo || s > hi {
                     return (Real::INFINITY, Vec3::zeros());
                 }
-                let mut rho = x - c;
-                rho[axis] = 0.0;
+                let rho = rel - s * a;
                 let d = rho.norm();
                 if d == 0.0 {
                     // On the axis: no defined normal; only an absurdly large sphere inside
@@ -116,17 +168,26 @@ impl WallGeom {
         }
     }
 
-    /// Velocity of the wall surface at `point`. Walls are static for now; wall motion will
-    /// return its velocity here, and it enters the contact's relative velocity.
+    /// Velocity of the wall's material point at `point` (zero for a static wall).
     #[inline(always)]
-    pub fn velocity_at(&self, _point: Vec3) -> Vec3 {
-        Vec3::zeros()
+    pub fn velocity_at(&self, point: Vec3) -> Vec3 {
+        if self.moving {
+            self.pose.velocity_at(point)
+        } else {
+            Vec3::zeros()
+        }
+    }
+
+    /// Angular velocity of the wall, rad/s.
+    #[inline(always)]
+    pub fn omega(&self) -> Vec3 {
+        self.pose.omega
     }
 }
 
 /// One particle against one wall facet at signed distance `d < r` with normal `n`.
 /// Returns the force and torque on the particle. The lever arm runs from the centre to the
-/// wall surface point (length r - delta).
+/// wall surface point (length r - delta), where the wall's own velocity is taken.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn wall_contact<const TANG: bool, const ROLL: bool>(
@@ -141,6 +202,7 @@ pub fn wall_contact<const TANG: bool, const ROLL: bool>(
     let delta = r - d;
     let point = x - d * n;
     let v_rel = v - d * w.cross(&n) - wall.velocity_at(point);
-    let o = law::<TANG, ROLL>(p, delta, n, v_rel, w, 1.0 / inv_i, hist, hist_dt, dt);
+    let w_rel = if ROLL { w - wall.omega() } else { w };
+    let o = law::<TANG, ROLL>(p, delta, n, v_rel, w_rel, 1.0 / inv_i, hist, hist_dt, dt);
     (o.f, -d * n.cross(&o.ft) + o.m_roll)
 }

@@ -1,0 +1,110 @@
+//! Periodic boundaries: along a periodic axis the domain's extent is the period, positions
+//! wrap into `[lo, hi)` and particle pairs interact through the minimum image.
+
+use crate::deck::Diagnostic;
+use crate::math::{Real, Vec3};
+use crate::scene::{Aabb, Scene};
+
+/// Number of neighbour cells a period must hold: with three or more, the cells at -1, 0
+/// and +1 around any cell are distinct, so no pair is found twice through the wrap.
+pub const MIN_CELLS: usize = 3;
+
+/// The periodic axes of a scene, as the kernels use them.
+#[derive(Clone, Copy, Debug)]
+pub struct Periodic {
+    /// Some axis is periodic.
+    pub any: bool,
+    pub axes: [bool; 3],
+    pub lo: Vec3,
+    pub hi: Vec3,
+    /// Period per axis (0 on non-periodic axes, so the image shift vanishes there).
+    pub len: Vec3,
+    inv: Vec3,
+}
+
+impl Periodic {
+    pub fn new(scene: &Scene) -> Self {
+        Periodic::from_domain(scene.domain, scene.periodic)
+    }
+
+    /// Periodic along `axes` of domain `d`.
+    pub fn from_domain(d: Aabb, axes: [bool; 3]) -> Self {
+        let len = Vec3::from_fn(|a, _| if axes[a] { d.hi[a] - d.lo[a] } else { 0.0 });
+        let inv = len.map(|l| if l > 0.0 { 1.0 / l } else { 0.0 });
+        Periodic {
+            any: axes.iter().any(|&p| p),
+            axes,
+            lo: d.lo,
+            hi: d.hi,
+            len,
+            inv,
+        }
+    }
+
+    /// Minimum image of a separation vector.
+    #[inline(always)]
+    pub fn image(&self, d: Vec3) -> Vec3 {
+        d - self
+            .len
+            .component_mul(&d.component_mul(&self.inv).map(Real::round))
+    }
+
+    /// Wrap `x` into `[lo, hi)` along the periodic axes; returns the shift applied.
+    #[inline(always)]
+    pub fn wrap(&self, x: &mut Vec3) -> Vec3 {
+        let old = *x;
+        for a in 0..3 {
+            if self.axes[a] && (x[a] < self.lo[a] || x[a] >= self.hi[a]) {
+                x[a] -= self.len[a] * ((x[a] - self.lo[a]) * self.inv[a]).floor();
+                // Rounding can land exactly on hi (e.g. x = lo - 1e-20).
+                if x[a] >= self.hi[a] {
+                    x[a] = self.lo[a];
+                }
+            }
+        }
+        *x - old
+    }
+
+    /// The box a particle may not leave: the domain, unbounded along periodic axes.
+    pub fn removal_box(&self) -> Aabb {
+        let mut b = Aabb {
+            lo: self.lo,
+            hi: self.hi,
+        };
+        for a in 0..3 {
+            if self.axes[a] {
+                b.lo[a] = Real::NEG_INFINITY;
+                b.hi[a] = Real::INFINITY;
+            }
+        }
+        b
+    }
+}
+
+/// The condition the neighbour grid needs: along each periodic axis the period is at least
+/// [`MIN_CELLS`] cells of `2 r_max + skin` (r_max the largest template radius). `None` when
+/// it holds; otherwise the error, for the scene validator and [`super::Engine::try_new`].
+pub fn check(scene: &Scene) -> Option<Diagnostic> {
+    let cell = 2.0 * scene.max_radius() + scene.skin;
+    let bad: Vec<String> = (0..3)
+        .filter(|&a| scene.periodic[a])
+        .filter(|&a| scene.domain.hi[a] - scene.domain.lo[a] < MIN_CELLS as Real * cell)
+        .map(|a| {
+            format!(
+                "{} (period {:.4e} m)",
+                ["x", "y", "z"][a],
+                scene.domain.hi[a] - scene.domain.lo[a]
+            )
+        })
+        .collect();
+    (!bad.is_empty()).then(|| {
+        Diagnostic::error(format!(
+            "periodic axis {} is shorter than {MIN_CELLS} neighbour cells of 2 r_max + skin = {cell:.4e} m",
+            bad.join(", ")
+        ))
+        .help(format!(
+            "make the domain along a periodic axis at least {:.4e} m long, or use smaller particles or a smaller skin",
+            MIN_CELLS as Real * cell
+        ))
+    })
+}
