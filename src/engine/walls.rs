@@ -206,3 +206,52 @@ pub fn wall_contact<const TANG: bool, const ROLL: bool>(
     let o = law::<TANG, ROLL>(p, delta, n, v_rel, w_rel, 1.0 / inv_i, hist, hist_dt, dt);
     (o.f, -d * n.cross(&o.ft) + o.m_roll)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::vec3;
+    use crate::scene::motion::{Motion, MotionKind, pose};
+
+    #[test]
+    fn cylinder_turned_about_another_axis_is_the_cylinder_along_the_turned_axis() {
+        // A cylinder along y through (0.01, *, 0.02), turned 90 deg about x through the
+        // origin (y -> z, z -> -y), lies along z through (0.01, -0.02, *), same extent.
+        let cyl = |axis, center, lo, hi| WallShape::Cylinder {
+            axis,
+            center,
+            radius: 0.03,
+            lo,
+            hi,
+            side: Side::Inside,
+        };
+        let mut turned = WallGeom::new(&cyl(1, vec3(0.01, 0.0, 0.02), 0.1, 0.3), true, 0);
+        let quarter = Motion {
+            name: "turn".into(),
+            kind: MotionKind::Rotate {
+                axis: vec3(1.0, 0.0, 0.0),
+                point: Vec3::zeros(),
+                omega: std::f64::consts::FRAC_PI_2,
+            },
+            start: 0.0,
+            stop: 1.0,
+        };
+        turned.set_pose(pose(&[quarter], 1.0));
+        let along_z = WallGeom::new(&cyl(2, vec3(0.01, -0.02, 0.0), 0.1, 0.3), false, 0);
+        for x in [
+            vec3(0.0, 0.0, 0.2),
+            vec3(0.03, -0.01, 0.15),
+            vec3(-0.01, -0.04, 0.29),
+            vec3(0.0, 0.0, -0.2),
+        ] {
+            let (a, b) = (turned.facet(0, x), along_z.facet(0, x));
+            assert!(
+                (a.0 - b.0).abs() < 1e-15 && (a.1 - b.1).norm() < 1e-15
+                    || a.0 == b.0 && a.0.is_infinite(),
+                "at {x:?}: turned {a:?}, along z {b:?}"
+            );
+        }
+        // After the turn the wall rests: no surface velocity.
+        assert_eq!(turned.velocity_at(vec3(0.0, 0.0, 0.2)), Vec3::zeros());
+    }
+}
