@@ -12,8 +12,10 @@
 //!    particle.
 //! 3. A bin is dropped when it holds fewer than `min_count` particles (default 3: the sparse
 //!    ends of the chord), or when its surface particle is closer than `wall_margin` to the drum
-//!    wall (gap `radius - |(u, v)| - r`; default one mean diameter: the wall drags the surface
-//!    up or down there).
+//!    wall (gap `radius - |(u, v)| - r`; default 0: the study's drum is only about seven
+//!    particle diameters wide, and dropping the bins within one diameter of the wall, where
+//!    the wall drags the surface, leaves too few points and biases the angle low — set a margin
+//!    for wide drums).
 //! 4. A least-squares line `v = slope * u + c` is fitted to the remaining surface points.
 //!    `signed_angle = atan(slope)` in degrees is positive when the surface rises towards +u,
 //!    which is the rising side of a drum turning positively (right-hand rule) about +axis;
@@ -30,7 +32,7 @@ use crate::math::Vec3;
 pub struct DrumOptions {
     /// Width of the bins along u, m (default: mean radius).
     pub bin_width: Option<f64>,
-    /// Minimum gap between a surface particle and the wall, m (default: mean diameter).
+    /// Minimum gap between a surface particle and the wall, m (default: 0).
     pub wall_margin: Option<f64>,
     /// Minimum number of particles in a bin.
     pub min_count: usize,
@@ -84,7 +86,7 @@ pub fn dynamic_angle(
     let u_dir = v_dir.cross(&a);
     let d = p.mean_diameter();
     let bin_width = positive("bin_width", opts.bin_width.unwrap_or(0.5 * d))?;
-    let wall_margin = opts.wall_margin.unwrap_or(d);
+    let wall_margin = opts.wall_margin.unwrap_or(0.0);
     if !(wall_margin.is_finite() && wall_margin >= 0.0) {
         return Err(MeasureError::BadOption {
             name: "wall_margin",

@@ -204,7 +204,7 @@ impl Probe {
                     Err(e) => self.record(0, t, Err(e.to_string())),
                 }
             }
-            MeasureKind::Drum { wall } => {
+            MeasureKind::Drum { wall, margin } => {
                 let WallShape::Cylinder {
                     axis,
                     center,
@@ -220,7 +220,10 @@ impl Probe {
                     center,
                     radius,
                     up,
-                    &drum::DrumOptions::default(),
+                    &drum::DrumOptions {
+                        wall_margin: Some(margin),
+                        ..Default::default()
+                    },
                 );
                 self.record(0, t, r.map(|r| r.angle).map_err(|e| e.to_string()));
             }

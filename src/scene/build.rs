@@ -602,6 +602,9 @@ fn validate(scene: &Scene, check_pairs: bool) -> (Diagnostics, Diagnostics) {
             "the deck has no `run` command: nothing will be simulated",
         ));
     }
+    if let Some(d) = crate::engine::periodic::check(scene) {
+        errors.push(d);
+    }
     let mut total = 0.0;
     for ins in &scene.inserts {
         let requested = match ins.amount {

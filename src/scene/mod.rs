@@ -197,8 +197,9 @@ pub enum MeasureKind {
         sectors: usize,
         fit: (Real, Real),
     },
-    /// Dynamic angle of repose in the cylinder wall `wall`, deg; see `measure::drum`.
-    Drum { wall: usize },
+    /// Dynamic angle of repose in the cylinder wall `wall`, deg; see `measure::drum`
+    /// (`margin`: surface points closer than this to the wall are left out, m).
+    Drum { wall: usize, margin: Real },
     /// "Top" and "Bottom" bed heights above the plane wall `plate` (at its current
     /// position), m; see `measure::bed_height`.
     Bed { plate: usize, count: usize },
