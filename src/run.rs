@@ -77,7 +77,7 @@ pub fn probe_outputs(scene: &Scene, out_dir: &Path) -> Diagnostics {
 /// Run a validated scene to the end; writes dumps and `summary.json` into `opts.out_dir`.
 pub fn execute(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
     std::fs::create_dir_all(&opts.out_dir).map_err(|e| {
-        RunError::Output(OutputError::Create {
+        RunError::Output(OutputError::Folder {
             path: opts.out_dir.clone(),
             reason: e.to_string(),
         })

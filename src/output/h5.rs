@@ -74,6 +74,8 @@ pub struct Frame<'a> {
 
 #[derive(thiserror::Error, Debug)]
 pub enum OutputError {
+    #[error("cannot create the output folder `{}`: {reason} (choose another with --out)", path.display())]
+    Folder { path: PathBuf, reason: String },
     #[error("cannot create dump `{}`: {reason}", path.display())]
     Create { path: PathBuf, reason: String },
     #[error("cannot write {what} to dump `{}`: {reason}", path.display())]
