@@ -18,6 +18,7 @@ pub mod counters;
 mod guard;
 pub mod insert;
 mod integrate;
+pub mod mesh;
 pub mod neighbor;
 pub mod periodic;
 pub mod state;
@@ -35,7 +36,7 @@ use crate::scene::plan::Plan;
 use crate::scene::{Aabb, Scene, TemplateId};
 use contact::PairForce;
 use neighbor::NeighborList;
-use walls::WallGeom;
+use walls::{MESH_SLOTS, MeshSlot, WallGeom};
 
 /// Smallest number of pair slots per rayon task.
 const PAR_PAIRS: usize = 1024;
@@ -60,6 +61,11 @@ pub struct Engine<'a> {
     pair_out: Vec<PairForce>,
     /// Tangential history per particle and wall facet: row i is `i * n_facets ..`.
     wall_hist: Vec<Vec3>,
+    /// Some wall is a mesh: `mesh_hist` then holds [`MESH_SLOTS`] slots per particle
+    /// (else one unused slot, so that the passes need no special case).
+    has_mesh: bool,
+    mesh_slots: usize,
+    mesh_hist: Vec<MeshSlot>,
     wall_touch: Vec<bool>,
     /// Positions at the last neighbour build.
     x_build: Vec<Vec3>,
@@ -87,17 +93,22 @@ impl<'a> Engine<'a> {
             return Err(d);
         }
         let mut facet0 = 0;
+        let cell = (2.0 * scene.max_radius() + scene.skin).max(1e-6);
         let walls: Vec<WallGeom> = scene
             .walls
             .values()
             .map(|w| {
-                let g = WallGeom::new(&w.shape, !w.motions.is_empty(), facet0);
+                let g = WallGeom::new(&w.shape, !w.motions.is_empty(), facet0, cell);
                 facet0 += g.n_facets();
                 g
             })
             .collect();
         let per = Periodic::new(scene);
+        let has_mesh = walls.iter().any(|w| w.is_mesh());
         Ok(Engine {
+            has_mesh,
+            mesh_slots: if has_mesh { MESH_SLOTS } else { 1 },
+            mesh_hist: Vec::new(),
             state: State::default(),
             scene,
             plan,
@@ -150,6 +161,8 @@ impl<'a> Engine<'a> {
         self.state.push(id, template, tpl, x, v, w);
         self.wall_hist
             .extend(std::iter::repeat_n(Vec3::zeros(), self.n_facets));
+        self.mesh_hist
+            .extend(std::iter::repeat_n(MeshSlot::EMPTY, self.mesh_slots));
         self.wall_touch.push(false);
         self.x_build.push(x);
         self.need_rebuild = true;
@@ -217,13 +230,15 @@ impl<'a> Engine<'a> {
         &self.counters
     }
 
-    /// Calls `f(wall index, params, overlap)` for each wall facet particle `i` overlaps.
+    /// Calls `f(wall index, params, overlap)` for each wall facet or mesh contact particle
+    /// `i` overlaps.
     fn for_wall_contact(
         &self,
         i: usize,
         mut f: impl FnMut(usize, &crate::scene::PairParams, Real),
     ) {
         let s = &self.state;
+        let mut mesh = Vec::new();
         for (w, wall) in self.walls.iter().enumerate() {
             let Some(p) = self.plan.wall(s.template[i], w).filter(|_| !wall.removed) else {
                 continue;
@@ -233,6 +248,10 @@ impl<'a> Engine<'a> {
                 if d < s.radius[i] {
                     f(w, p, s.radius[i] - d);
                 }
+            }
+            wall.mesh_contacts(s.x[i], s.radius[i], &mut mesh);
+            for c in &mesh {
+                f(w, p, c.overlap);
             }
         }
     }

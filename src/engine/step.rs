@@ -94,16 +94,18 @@ impl Engine<'_> {
             .map(|x| (0..3).all(|a| x[a] >= d.lo[a] && x[a] <= d.hi[a]))
             .collect();
         let map = self.state.retain(&keep);
-        let nf = self.n_facets;
+        let (nf, ms) = (self.n_facets, self.mesh_slots);
         let mut n = 0;
         for (i, &k) in keep.iter().enumerate() {
             if k {
                 self.wall_hist.copy_within(i * nf..(i + 1) * nf, n * nf);
+                self.mesh_hist.copy_within(i * ms..(i + 1) * ms, n * ms);
                 self.wall_touch[n] = self.wall_touch[i];
                 n += 1;
             }
         }
         self.wall_hist.truncate(n * nf);
+        self.mesh_hist.truncate(n * ms);
         self.wall_touch.truncate(n);
         self.x_build.truncate(n);
         self.lost += (keep.len() - n) as u64;
@@ -263,11 +265,13 @@ impl Engine<'_> {
             });
     }
 
-    /// Wall contacts of every particle against every wall facet (O(N walls)), then gravity.
+    /// Wall contacts of every particle against every wall facet (O(N walls)) and mesh
+    /// (through its grid), then gravity.
     fn wall_pass<const T: bool, const R: bool>(&mut self, hist_dt: Real) -> Worst {
         let (ml, par) = min_len(self.state.len(), PAR_PARTICLES);
         self.counters.parallel_passes += par as u64;
         let (plan, g, nf) = (self.plan, self.scene.gravity, self.n_facets);
+        let (has_mesh, ms) = (self.has_mesh, self.mesh_slots);
         let dt = plan.dt;
         let wall_geoms = &self.walls;
         let State {
@@ -288,12 +292,13 @@ impl Engine<'_> {
             f.par_iter_mut(),
             torque.par_iter_mut(),
             self.wall_hist.par_chunks_mut(nf),
+            self.mesh_hist.par_chunks_mut(ms),
             self.wall_touch.par_iter_mut(),
         )
             .into_par_iter()
             .enumerate()
             .with_min_len(ml)
-            .map(|(i, (f, t, row, touch))| {
+            .map(|(i, (f, t, row, mesh_row, touch))| {
                 let mut worst = Worst::NONE;
                 let r = radius[i];
                 for (wi, wall) in wall_geoms.iter().enumerate() {
@@ -321,6 +326,38 @@ impl Engine<'_> {
                             },
                         );
                     }
+                }
+                if has_mesh {
+                    let body = (x[i], v[i], w[i], r, inv_inertia[i]);
+                    walls::mesh_pass(
+                        wall_geoms,
+                        plan,
+                        template[i],
+                        x[i],
+                        r,
+                        mesh_row,
+                        |_, p, wall, c, h| {
+                            let (fw, tw) = walls::wall_contact::<T, R>(
+                                p,
+                                wall,
+                                (r - c.overlap, c.normal),
+                                body,
+                                h,
+                                hist_dt,
+                                dt,
+                            );
+                            *f += fw;
+                            *t += tw;
+                            worst = Worst::merge(
+                                worst,
+                                Worst {
+                                    count: 1,
+                                    ratio: c.overlap / (2.0 * r),
+                                    at: i,
+                                },
+                            );
+                        },
+                    );
                 }
                 *touch = worst.count > 0;
                 *f += mass[i] * g;

@@ -1,11 +1,54 @@
 //! Wall geometry (plane, finite cylinder, closed box) as facets with a signed distance and
-//! a normal towards the particle side, moved by the wall's motion laws, and the
-//! particle-wall contact.
+//! a normal towards the particle side, triangle meshes through their [`MeshGrid`], all
+//! moved by the wall's motion laws; the particle-wall contact; mesh contact history.
 
 use super::contact::law;
+use super::mesh::{MeshContact, MeshGrid};
 use crate::math::{Real, Vec3};
+use crate::scene::clump::Mat3;
 use crate::scene::motion::Pose;
-use crate::scene::{PairParams, Side, WallShape};
+use crate::scene::plan::Plan;
+use crate::scene::{PairParams, Side, TemplateId, WallShape};
+use std::cell::RefCell;
+use std::sync::Arc;
+
+/// Mesh contacts per particle whose tangential history is kept (a sphere on a screen
+/// crossing touches about four wire faces; further contacts start from zero each step).
+pub const MESH_SLOTS: usize = 8;
+/// A contact whose feature key changed inherits the history of a vanished contact of the
+/// same mesh whose normal is within this angle (cos 30 deg): rolling across a facet edge
+/// of a faceted drum keeps its tangential spring.
+const HANDOVER_COS: Real = 0.866;
+
+/// Tangential history of one sphere-mesh contact: (wall, feature key) identify it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeshSlot {
+    pub wall: u32,
+    pub key: u64,
+    pub normal: Vec3,
+    pub xi: Vec3,
+}
+
+impl MeshSlot {
+    pub const EMPTY: MeshSlot = MeshSlot {
+        wall: u32::MAX,
+        key: 0,
+        normal: Vec3::new(0.0, 0.0, 0.0),
+        xi: Vec3::new(0.0, 0.0, 0.0),
+    };
+}
+
+/// Query buffers of the mesh pass: one mesh's contacts, all contacts with their wall.
+#[derive(Default)]
+struct Scratch {
+    one: Vec<MeshContact>,
+    all: Vec<(u32, MeshContact)>,
+}
+
+thread_local! {
+    /// Per thread, so the pass allocates nothing once the buffers have grown.
+    static SCRATCH: RefCell<Scratch> = RefCell::default();
+}
 
 /// A wall prepared for the engine: unit normals, its current pose, and the first slot of
 /// its facets in the per-particle wall-history row.
@@ -18,6 +61,11 @@ pub struct WallGeom {
     /// Has motion laws: its pose is re-evaluated every step. Static walls skip all of it.
     pub moving: bool,
     pose: Pose,
+    /// Mesh walls: the triangles binned once in the deck pose, queried through the
+    /// inverse of the current pose `x = rot x_deck + trans`.
+    mesh: Option<Arc<MeshGrid>>,
+    rot: Mat3,
+    trans: Vec3,
     pub facet0: usize,
     /// Removed by a `remove` stage: no longer touched.
     pub removed: bool,
@@ -43,6 +91,8 @@ enum Geom {
     },
     /// Six inward planes (point, normal); a dot product each avoids per-axis indexing.
     Box([(Vec3, Vec3); 6]),
+    /// A triangle mesh: no facets, its contacts come from [`WallGeom::mesh_contacts`].
+    Mesh,
 }
 
 impl Geom {
@@ -71,12 +121,15 @@ impl Geom {
             Geom::Box(ref planes) => {
                 Geom::Box(planes.map(|(p, n)| (pose.apply(p), pose.rotate(n))))
             }
+            Geom::Mesh => Geom::Mesh,
         }
     }
 }
 
 impl WallGeom {
-    pub fn new(shape: &WallShape, moving: bool, facet0: usize) -> Self {
+    /// `cell`: the mesh grid's cell size (at least the largest diameter plus the skin).
+    pub fn new(shape: &WallShape, moving: bool, facet0: usize, cell: Real) -> Self {
+        let mut mesh = None;
         let base = match *shape {
             WallShape::Plane { point, normal } => Geom::Plane {
                 p: point,
@@ -108,12 +161,19 @@ impl WallGeom {
                 n[k / 2] = if k % 2 == 0 { 1.0 } else { -1.0 };
                 (if k % 2 == 0 { b.lo } else { b.hi }, n)
             })),
+            WallShape::Mesh { mesh: ref m, .. } => {
+                mesh = Some(Arc::new(MeshGrid::new(m, cell)));
+                Geom::Mesh
+            }
         };
         WallGeom {
             shape: base.clone(),
             base,
             moving,
             pose: Pose::REST,
+            mesh,
+            rot: Mat3::identity(),
+            trans: Vec3::zeros(),
             facet0,
             removed: false,
         }
@@ -122,13 +182,31 @@ impl WallGeom {
     /// Move the wall to `pose` (its pose at the time the forces are evaluated).
     pub fn set_pose(&mut self, pose: Pose) {
         self.shape = self.base.moved(&pose);
+        self.rot = *pose.rotation.matrix();
+        self.trans = pose.apply(Vec3::zeros());
         self.pose = pose;
     }
 
     pub fn n_facets(&self) -> usize {
         match self.shape {
             Geom::Box { .. } => 6,
+            Geom::Mesh => 0,
             _ => 1,
+        }
+    }
+
+    pub fn is_mesh(&self) -> bool {
+        self.mesh.is_some()
+    }
+
+    /// Contacts of the sphere (`x`, `r`) with a mesh wall at its current pose, one per
+    /// touching region (see `mesh`), into `out`. Nothing for other walls.
+    pub fn mesh_contacts(&self, x: Vec3, r: Real, out: &mut Vec<MeshContact>) {
+        out.clear();
+        match &self.mesh {
+            Some(g) if self.moving => g.contacts_posed(&self.rot, self.trans, x, r, out),
+            Some(g) => g.contacts(x, r, out),
+            None => {}
         }
     }
 
@@ -165,6 +243,7 @@ impl WallGeom {
                 let (p, n) = planes[k];
                 ((x - p).dot(&n), n)
             }
+            Geom::Mesh => (Real::INFINITY, Vec3::zeros()),
         }
     }
 
@@ -207,6 +286,84 @@ pub fn wall_contact<const TANG: bool, const ROLL: bool>(
     (o.f, -d * n.cross(&o.ft) + o.m_roll)
 }
 
+/// The mesh-wall contacts of one particle (template `t`, centre `x`, radius `r`), each
+/// with its tangential history: `each(wall, params, contact, xi)` evaluates one. `row` is
+/// the particle's [`MESH_SLOTS`] history slots (filled from the front). A contact takes
+/// the history of the same (wall, feature key) from the last step; a new key takes over a
+/// vanished contact of the same wall with a normal within 30 deg (the key changes where a
+/// contact moves onto a non-coplanar neighbour), else starts from zero.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub fn mesh_pass(
+    walls: &[WallGeom],
+    plan: &Plan,
+    t: TemplateId,
+    x: Vec3,
+    r: Real,
+    row: &mut [MeshSlot],
+    mut each: impl FnMut(usize, &PairParams, &WallGeom, &MeshContact, &mut Vec3),
+) {
+    SCRATCH.with_borrow_mut(|Scratch { one, all }| {
+        all.clear();
+        for (wi, wall) in walls.iter().enumerate() {
+            if !wall.is_mesh() || wall.removed || plan.wall(t, wi).is_none() {
+                continue;
+            }
+            wall.mesh_contacts(x, r, one);
+            all.extend(one.iter().map(|c| (wi as u32, *c)));
+        }
+        if all.is_empty() && row[0].wall == u32::MAX {
+            return;
+        }
+        let old: [MeshSlot; MESH_SLOTS] = std::array::from_fn(|k| row[k]);
+        let mut used = [false; MESH_SLOTS];
+        let mut from = [usize::MAX; MESH_SLOTS];
+        let n = all.len().min(MESH_SLOTS);
+        for (ci, (w, c)) in all[..n].iter().enumerate() {
+            if let Some(k) = (0..MESH_SLOTS).find(|&k| old[k].wall == *w && old[k].key == c.key) {
+                from[ci] = k;
+                used[k] = true;
+            }
+        }
+        for (ci, (w, c)) in all[..n].iter().enumerate() {
+            if from[ci] != usize::MAX {
+                continue;
+            }
+            let best = (0..MESH_SLOTS)
+                .filter(|&k| !used[k] && old[k].wall == *w)
+                .map(|k| (k, old[k].normal.dot(&c.normal)))
+                .filter(|&(_, cos)| cos > HANDOVER_COS)
+                .max_by(|a, b| a.1.total_cmp(&b.1));
+            if let Some((k, _)) = best {
+                from[ci] = k;
+                used[k] = true;
+            }
+        }
+        for (ci, (w, c)) in all.iter().enumerate() {
+            let wi = *w as usize;
+            let mut xi = match from.get(ci) {
+                Some(&k) if k != usize::MAX => old[k].xi,
+                _ => Vec3::zeros(),
+            };
+            // Looked up non-None when the contacts were gathered.
+            if let Some(p) = plan.wall(t, wi) {
+                each(wi, p, &walls[wi], c, &mut xi);
+            }
+            if ci < MESH_SLOTS {
+                row[ci] = MeshSlot {
+                    wall: *w,
+                    key: c.key,
+                    normal: c.normal,
+                    xi,
+                };
+            }
+        }
+        for slot in &mut row[n..] {
+            *slot = MeshSlot::EMPTY;
+        }
+    });
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -225,7 +382,7 @@ mod tests {
             hi,
             side: Side::Inside,
         };
-        let mut turned = WallGeom::new(&cyl(1, vec3(0.01, 0.0, 0.02), 0.1, 0.3), true, 0);
+        let mut turned = WallGeom::new(&cyl(1, vec3(0.01, 0.0, 0.02), 0.1, 0.3), true, 0, 0.01);
         let quarter = Motion {
             name: "turn".into(),
             kind: MotionKind::Rotate {
@@ -237,7 +394,7 @@ mod tests {
             stop: 1.0,
         };
         turned.set_pose(pose(&[quarter], 1.0));
-        let along_z = WallGeom::new(&cyl(2, vec3(0.01, -0.02, 0.0), 0.1, 0.3), false, 0);
+        let along_z = WallGeom::new(&cyl(2, vec3(0.01, -0.02, 0.0), 0.1, 0.3), false, 0, 0.01);
         for x in [
             vec3(0.0, 0.0, 0.2),
             vec3(0.03, -0.01, 0.15),
@@ -253,5 +410,63 @@ mod tests {
         }
         // After the turn the wall rests: no surface velocity.
         assert_eq!(turned.velocity_at(vec3(0.0, 0.0, 0.2)), Vec3::zeros());
+    }
+
+    #[test]
+    fn mesh_contact_takes_its_own_history_or_a_vanished_one_with_a_close_normal() {
+        let square =
+            crate::scene::stl::rectangle(Vec3::zeros(), vec3(1.0, 0.0, 0.0), vec3(0.0, 1.0, 0.0));
+        let shape = WallShape::Mesh {
+            mesh: Arc::new(square),
+            file: "square".into(),
+        };
+        let walls = [WallGeom::new(&shape, false, 0, 0.1)];
+        let plan = Plan {
+            rolling: false,
+            tangential: true,
+            n_types: 1,
+            pair: vec![None],
+            n_walls: 1,
+            wall: vec![Some(PairParams::default())],
+            tn_min: 1.0,
+            dt: 1.0,
+            notes: Vec::new(),
+        };
+        let x = vec3(0.3, 0.6, 0.05);
+        let mut one = Vec::new();
+        walls[0].mesh_contacts(x, 0.1, &mut one);
+        assert_eq!(one.len(), 1);
+        let key = one[0].key;
+        let slot = |key, normal, xi| MeshSlot {
+            wall: 0,
+            key,
+            normal,
+            xi,
+        };
+        let seen = |row: &mut [MeshSlot]| {
+            let mut got = Vec::new();
+            mesh_pass(&walls, &plan, 0, x, 0.1, row, |_, _, _, _, xi| {
+                got.push(*xi)
+            });
+            got
+        };
+        let (a, b) = (vec3(1e-6, 0.0, 0.0), vec3(0.0, 2e-6, 0.0));
+        // Same key: its own history, even when another slot has a closer normal.
+        let mut row = [MeshSlot::EMPTY; MESH_SLOTS];
+        row[0] = slot(key + 1, vec3(0.0, 0.0, 1.0), a);
+        row[1] = slot(key, vec3(0.0, 0.6, 0.8), b);
+        assert_eq!(seen(&mut row), vec![b]);
+        assert_eq!((row[0].key, row[0].xi, row[1]), (key, b, MeshSlot::EMPTY));
+        // A new key inherits a vanished contact within 30 deg (here 25.8 deg)...
+        row[0] = slot(key + 1, vec3(0.0, 0.436, 0.9), a);
+        assert_eq!(seen(&mut row), vec![a]);
+        // ... but not one beyond it (36.9 deg), nor one of another wall.
+        row[0] = slot(key + 1, vec3(0.0, 0.6, 0.8), a);
+        assert_eq!(seen(&mut row), vec![Vec3::zeros()]);
+        row[0] = MeshSlot {
+            wall: 1,
+            ..slot(key + 1, vec3(0.0, 0.0, 1.0), a)
+        };
+        assert_eq!(seen(&mut row), vec![Vec3::zeros()]);
     }
 }

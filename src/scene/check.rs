@@ -164,6 +164,17 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
                 }
             ),
             WallShape::Box(b) => format!("box {} .. {}", v3(&b.lo), v3(&b.hi)),
+            WallShape::Mesh { mesh, file } => {
+                let r = super::stl::check(mesh);
+                let bbox = r.bbox.map_or("empty".into(), |b| {
+                    format!("{} .. {}", v3(&b.lo), v3(&b.hi))
+                });
+                let closed = if r.is_closed() { "closed" } else { "open" };
+                format!(
+                    "mesh {file}: {} triangles, {closed}, bounds {bbox}",
+                    r.triangles
+                )
+            }
         };
         let _ = writeln!(
             o,

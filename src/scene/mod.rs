@@ -9,6 +9,7 @@ pub mod contact;
 pub mod motion;
 pub mod plan;
 pub mod registry;
+pub mod stl;
 
 use crate::deck::source::Span;
 use crate::math::{Real, Vec3};
@@ -86,6 +87,12 @@ pub enum WallShape {
     },
     /// Closed box; particles inside.
     Box(Aabb),
+    /// Triangle mesh (STL file or generated screen), in deck coordinates after its
+    /// transform; touched from either side. `file` names its source for reports.
+    Mesh {
+        mesh: std::sync::Arc<stl::Mesh>,
+        file: String,
+    },
 }
 
 /// A wall and its material.

@@ -119,10 +119,10 @@ pub static COMMANDS: &[CommandSpec] = &[
     },
     CommandSpec {
         name: "wall",
-        summary: "a static wall: infinite plane, finite cylinder, or closed box",
-        syntax: "wall NAME plane point X Y Z normal NX NY NZ material MAT\nwall NAME cylinder axis x|y|z center C1 C2 radius R extent LO HI [side inside|outside] material MAT\nwall NAME box XLO XHI YLO YHI ZLO ZHI material MAT\n(cylinder centre: the two other coordinates in x, y, z order; extent: along the axis)",
+        summary: "a wall: infinite plane, finite cylinder, closed box, triangle mesh (STL file) or wire screen; `motion` moves it",
+        syntax: "wall NAME plane point X Y Z normal NX NY NZ material MAT\nwall NAME cylinder axis x|y|z center C1 C2 radius R extent LO HI [side inside|outside] material MAT\nwall NAME box XLO XHI YLO YHI ZLO ZHI material MAT\nwall NAME mesh file PATH [scale S] [translate X Y Z] [rotate axis x|y|z angle A] material MAT\nwall NAME screen aperture A wire W [thickness T] region X0 X1 Y0 Y1 height Z material MAT\n(cylinder centre: the two other coordinates in x, y, z order; extent: along the axis)",
         example: "wall floor plane point 0 0 0 normal 0 0 1 material steel\nwall cup cylinder axis z center 0 0 radius 35 mm extent 0 150 mm side inside material acrylic",
-        defaults: "cylinder side inside; a plane's particles are on the side its normal points to",
+        defaults: "cylinder side inside; a plane's particles are on the side its normal points to.\nmesh: PATH is an ASCII or binary STL relative to the deck's folder; scale 1, no translation or rotation; applied as scale, then rotate (about the origin), then translate. Mesh contacts are two-sided.\nscreen: square apertures A with wires of rectangular section W x T (T = W by default) over the floor X0..X1 x Y0..Y1, wires' mid-plane at height Z (top at Z + T/2)",
         build: build_wall,
     },
     CommandSpec {
@@ -513,7 +513,10 @@ fn build_wall(b: &mut Builder, c: &Command) {
     let Some(name) = a.word("a wall name") else {
         return;
     };
-    let Some(kind) = a.choice("a wall shape", &["plane", "cylinder", "box"]) else {
+    let Some(kind) = a.choice(
+        "a wall shape",
+        &["plane", "cylinder", "box", "mesh", "screen"],
+    ) else {
         return;
     };
     let mut material = None;
@@ -561,6 +564,18 @@ fn build_wall(b: &mut Builder, c: &Command) {
                 side: cyl.side,
             }
         }
+        "mesh" => {
+            let Some(shape) = mesh_wall(&mut a, b.sources, &name.node, &mut material) else {
+                return;
+            };
+            shape
+        }
+        "screen" => {
+            let Some(shape) = screen_wall(&mut a, &mut material) else {
+                return;
+            };
+            shape
+        }
         _ => {
             let Some(bx) = aabb(&mut a, "box") else {
                 return;
@@ -587,6 +602,130 @@ fn build_wall(b: &mut Builder, c: &Command) {
             span: c.span,
         },
     );
+}
+
+/// `wall NAME mesh file PATH [scale S] [translate X Y Z] [rotate axis x|y|z angle A]
+/// material MAT`: the STL at PATH (relative to the deck's folder), scaled about the origin,
+/// then rotated, then translated, whatever the keyword order. Open or inconsistently
+/// oriented meshes are warnings.
+fn mesh_wall(
+    a: &mut Args,
+    sources: &crate::deck::SourceMap,
+    name: &str,
+    material: &mut Option<Spanned<String>>,
+) -> Option<WallShape> {
+    use super::stl;
+    let (mut file, mut scale, mut shift, mut rot) = (None, 1.0, Vec3::zeros(), None);
+    let keys = ["file", "scale", "translate", "rotate", "material"];
+    while let Some(k) = a.key(&keys) {
+        match k.node.as_str() {
+            "file" => file = a.word("an STL file path"),
+            "scale" => scale = a.positive(Dim::NONE, "scale")?,
+            "translate" => shift = a.vec3(Dim::LENGTH, "translation")?,
+            "rotate" => {
+                a.key(&["axis"])?;
+                let axis = a.choice("a rotation axis", &["x", "y", "z"])?;
+                a.key(&["angle"])?;
+                let angle = a.quantity(Dim::ANGLE, "rotation angle")?;
+                let mut e = Vec3::zeros();
+                e[(axis.node.as_bytes()[0] - b'x') as usize] = 1.0;
+                rot = Some(stl::axis_angle(e, angle));
+            }
+            _ => *material = a.word("a material name"),
+        }
+    }
+    a.require(&["file", "material"]);
+    let file = file?;
+    let path = sources.dir_of(file.span.file).join(&file.node);
+    let mesh = std::fs::read(&path)
+        .map_err(|e| format!("cannot read `{}`: {e}", path.display()))
+        .and_then(|bytes| stl::read_stl(&bytes, &file.node).map_err(|e| e.to_string()))
+        .and_then(|m| {
+            if m.triangles.is_empty() {
+                Err(format!("`{}` holds no triangles", file.node))
+            } else {
+                Ok(m)
+            }
+        });
+    let mesh = match mesh {
+        Ok(m) => m,
+        Err(message) => {
+            a.diags.push(
+                Diagnostic::error(format!("mesh wall `{name}`: {message}"))
+                    .at(file.span, "this STL file")
+                    .help("give a path relative to the deck's folder to an ASCII or binary STL"),
+            );
+            return None;
+        }
+    };
+    let rot = rot.unwrap_or_else(super::clump::Mat3::identity);
+    let mesh = mesh.transformed(scale, &rot, shift);
+    for w in stl::check(&mesh).warnings(name) {
+        let d = Diagnostic::warning(w).at(file.span, "this STL file").help(
+            "contacts are two-sided, so an open mesh works as a sheet; check the file if it \
+             should be closed",
+        );
+        a.diags.push(d);
+    }
+    Some(WallShape::Mesh {
+        mesh: std::sync::Arc::new(mesh),
+        file: file.node,
+    })
+}
+
+/// `wall NAME screen aperture A wire W [thickness T] region X0 X1 Y0 Y1 height Z material
+/// MAT`: square apertures, wires of rectangular section W x T (T defaults to W), mid-plane
+/// at height Z (the top at Z + T/2).
+fn screen_wall(a: &mut Args, material: &mut Option<Spanned<String>>) -> Option<WallShape> {
+    let (mut aperture, mut wire, mut thickness, mut region, mut height) =
+        (None, None, None, None, None);
+    let keys = [
+        "aperture",
+        "wire",
+        "thickness",
+        "region",
+        "height",
+        "material",
+    ];
+    while let Some(k) = a.key(&keys) {
+        match k.node.as_str() {
+            "aperture" => aperture = a.positive(Dim::LENGTH, "aperture"),
+            "wire" => wire = a.positive(Dim::LENGTH, "wire width"),
+            "thickness" => thickness = a.positive(Dim::LENGTH, "wire thickness"),
+            "region" => {
+                let span = a.next_span();
+                let x0 = a.quantity(Dim::LENGTH, "region x0");
+                let x1 = a.quantity(Dim::LENGTH, "region x1");
+                let y0 = a.quantity(Dim::LENGTH, "region y0");
+                let y1 = a.quantity(Dim::LENGTH, "region y1");
+                if let (Some(x0), Some(x1), Some(y0), Some(y1)) = (x0, x1, y0, y1) {
+                    if x1 > x0 && y1 > y0 {
+                        region = Some(((x0, x1), (y0, y1)));
+                    } else {
+                        a.diags.push(
+                            Diagnostic::error("a screen region needs X0 < X1 and Y0 < Y1")
+                                .at(span.to(a.next_span()), "empty region"),
+                        );
+                    }
+                }
+            }
+            "height" => height = a.quantity(Dim::LENGTH, "screen height"),
+            _ => *material = a.word("a material name"),
+        }
+    }
+    a.require(&["aperture", "wire", "region", "height", "material"]);
+    let (aperture, wire, (x, y), z) = (aperture?, wire?, region?, height?);
+    let thickness = thickness.unwrap_or(wire);
+    let mesh = super::stl::screen(aperture, wire, thickness, x, y, z);
+    Some(WallShape::Mesh {
+        mesh: std::sync::Arc::new(mesh),
+        file: format!(
+            "screen (aperture {:.4} mm, wire {:.4} x {:.4} mm)",
+            aperture * 1e3,
+            wire * 1e3,
+            thickness * 1e3
+        ),
+    })
 }
 
 /// What an `insert` line has said so far, apart from its region.
