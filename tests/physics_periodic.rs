@@ -227,3 +227,38 @@ fn period_shorter_than_three_cells_is_refused() {
         "3 cells of 6 mm fit in 18.1 mm"
     );
 }
+
+#[test]
+fn insertion_over_a_periodic_boundary_places_no_overlapping_images() {
+    // The region sticks out of the period on both sides: centres wrap, and no pair may
+    // overlap through the boundary.
+    let (mut scene, plan) = periodic_scene([true, true, false], 0.7, 0.3, R);
+    let region = Region::Box(demdeck::scene::Aabb {
+        lo: vec3(-0.01, -0.01, 0.0),
+        hi: vec3(L + 0.01, L + 0.01, L),
+    });
+    scene.inserts.push(demdeck::scene::Insert {
+        name: "fill".into(),
+        region,
+        mix: vec![(0, 1.0)],
+        amount: Amount::Count(60),
+        velocity: Vec3::zeros(),
+        span: Default::default(),
+    });
+    let mut e = Engine::new(&scene, &plan);
+    assert_eq!(e.insert(0), Ok(60));
+    let per = demdeck::engine::Periodic::new(&scene);
+    let x = &e.state.x;
+    let mut closest = Real::INFINITY;
+    for i in 0..x.len() {
+        assert!(x[i].x >= 0.0 && x[i].x < L && x[i].y >= 0.0 && x[i].y < L);
+        for j in i + 1..x.len() {
+            closest = closest.min(per.image(x[i] - x[j]).norm());
+        }
+    }
+    println!(
+        "closest pair (minimum image) {closest:.4e} m, diameter {:.4e} m",
+        2.0 * R
+    );
+    assert!(closest >= 2.0 * R);
+}

@@ -1,6 +1,8 @@
 //! Insertion: random sequential placement of a template mix in a region, without overlap
-//! with each other or with existing particles (hashed grid, no O(N^2)).
+//! with each other or with existing particles (hashed grid, no O(N^2)), across periodic
+//! boundaries too.
 
+use super::periodic::Periodic;
 use crate::math::{Real, Vec3};
 use crate::scene::{Amount, Region, Scene, TemplateId};
 use rand::{RngExt, SeedableRng};
@@ -122,6 +124,28 @@ pub(crate) fn place_partial(
     // Any overlapping pair is closer than r_new + r_all: a 27-cell neighbourhood suffices.
     let cell = (r_new + r_all).max(Real::MIN_POSITIVE);
     let key = |x: Vec3| [0, 1, 2].map(|a| (x[a] / cell).floor() as i64);
+    // Along periodic axes centres are wrapped into the domain, and a candidate within
+    // `cell` of a boundary is also checked as its image beyond the opposite one.
+    let per = Periodic::new(scene);
+    let images = |x: Vec3| {
+        let mut out = [x; 8];
+        let mut n = 1;
+        for a in (0..3).filter(|&a| per.axes[a]) {
+            let s = if x[a] < per.lo[a] + cell {
+                per.len[a]
+            } else if x[a] >= per.hi[a] - cell {
+                -per.len[a]
+            } else {
+                continue;
+            };
+            for k in 0..n {
+                out[n + k] = out[k];
+                out[n + k][a] += s;
+            }
+            n *= 2;
+        }
+        (out, n)
+    };
     let mut grid: HashMap<[i64; 3], Vec<(Vec3, Real)>> = HashMap::new();
     for (&x, &r) in existing_x.iter().zip(existing_r) {
         grid.entry(key(x)).or_default().push((x, r));
@@ -130,29 +154,33 @@ pub(crate) fn place_partial(
     'particles: for &t in &order {
         let r = radius(t);
         for _ in 0..ATTEMPTS {
-            let Some(x) = sample(&ins.region, r, &mut rng) else {
+            let Some(mut x) = sample(&ins.region, r, &mut rng) else {
                 break 'particles;
             };
-            let k = key(x);
+            per.wrap(&mut x);
+            let (xs, nx) = images(x);
             let mut free = true;
-            'search: for dz in -1..=1 {
-                for dy in -1..=1 {
-                    for dx in -1..=1 {
-                        let Some(cell) = grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) else {
-                            continue;
-                        };
-                        if cell
-                            .iter()
-                            .any(|&(y, ry)| (x - y).norm_squared() < (r + ry) * (r + ry))
-                        {
-                            free = false;
-                            break 'search;
+            'search: for &x in &xs[..nx] {
+                let k = key(x);
+                for dz in -1..=1 {
+                    for dy in -1..=1 {
+                        for dx in -1..=1 {
+                            let Some(cell) = grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) else {
+                                continue;
+                            };
+                            if cell
+                                .iter()
+                                .any(|&(y, ry)| (x - y).norm_squared() < (r + ry) * (r + ry))
+                            {
+                                free = false;
+                                break 'search;
+                            }
                         }
                     }
                 }
             }
             if free {
-                grid.entry(k).or_default().push((x, r));
+                grid.entry(key(x)).or_default().push((x, r));
                 placed.push((t, x));
                 continue 'particles;
             }
