@@ -333,3 +333,89 @@ fn deck_missing_stl_is_an_error_at_the_path() {
     assert!(text.contains("mesh.deck:9:22"), "{text}");
     assert!(text.contains("cannot read"), "{text}");
 }
+
+/// 600 spheres poured onto a vibrating screen (mesh) in a box.
+fn sieve(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64, usize) {
+    use demdeck::scene::{Aabb, Amount, Region};
+    let mut b = SceneBuilder::new();
+    let pom = b.material("pom", POM_DENSITY);
+    let steel = b.material("steel", 7850.0);
+    b.contact(pom, pom, law(KN, 0.8, 0.3, 4e-5));
+    b.contact(pom, steel, law(KN, 0.7, 0.4, 6e-5));
+    let small = b.sphere("d3", 1.5e-3, pom);
+    let big = b.sphere("d6", 3e-3, pom);
+    let (a, w) = (4e-3, 1.5e-3);
+    b.wall(
+        "screen",
+        mesh(stl::screen(a, w, w, (-0.03, 0.03), (-0.03, 0.03), 0.0)),
+        steel,
+    );
+    let bx = Aabb {
+        lo: vec3(-0.03, -0.03, -0.05),
+        hi: vec3(0.03, 0.03, 0.06),
+    };
+    b.wall("box", WallShape::Box(bx), steel);
+    b.gravity(vec3(0.0, 0.0, -G));
+    b.domain(bx.lo - Vec3::repeat(0.01), bx.hi + Vec3::repeat(0.01));
+    let region = Region::Box(Aabb {
+        lo: vec3(-0.03, -0.03, 0.002),
+        hi: vec3(0.03, 0.03, 0.045),
+    });
+    b.insert(
+        region,
+        vec![(small, 0.3), (big, 0.7)],
+        Amount::Count(600),
+        vec3(0.0, 0.0, -2.0),
+    );
+    let (mut scene, plan) = b.build(1.0 / 20.0);
+    scene.walls[0].motions.push(Motion {
+        name: "shake".into(),
+        kind: MotionKind::Wiggle {
+            direction: vec3(0.0, 0.0, 1.0),
+            amplitude: 1.2e-3,
+            frequency: 54.0,
+            phase: demdeck::scene::motion::WigglePhase::Sin,
+        },
+        start: 0.0,
+        stop: Real::INFINITY,
+    });
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let mut e = Engine::new(&scene, &plan);
+        assert_eq!(e.insert(0), Ok(600));
+        // Spheres that touched a wall (the screen or the box) at some step.
+        let mut touched = vec![false; 600];
+        for _ in 0..6000 {
+            e.step().unwrap();
+            for (i, t) in touched.iter_mut().enumerate().take(e.state.len()) {
+                *t |= e.touches_wall(i);
+            }
+        }
+        let on_screen = touched.iter().filter(|&&t| t).count();
+        let s = &e.state;
+        (
+            s.x.clone(),
+            s.v.clone(),
+            s.w.clone(),
+            e.counters().parallel_passes,
+            on_screen,
+        )
+    })
+}
+
+#[test]
+fn vibrating_screen_gives_bit_identical_trajectories_with_one_and_two_threads() {
+    let (x1, v1, w1, _, c1) = sieve(1);
+    let (x2, v2, w2, p2, _) = sieve(2);
+    let below = x1.iter().filter(|x| x.z < 0.0).count();
+    let same = x1 == x2 && v1 == v2 && w1 == w2;
+    println!(
+        "{c1} spheres touched a wall, {below} below the screen; 2 threads: {p2} split passes; identical: {same}"
+    );
+    assert!(c1 > 50, "the pour never reached the screen");
+    assert!(p2 > 0);
+    assert!(same, "trajectories differ between 1 and 2 threads");
+}
