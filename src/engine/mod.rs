@@ -16,6 +16,7 @@ pub mod counters;
 mod guard;
 pub mod insert;
 mod integrate;
+pub mod mesh;
 pub mod neighbor;
 pub mod state;
 mod step;

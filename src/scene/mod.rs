@@ -8,6 +8,7 @@ pub mod clump;
 pub mod contact;
 pub mod plan;
 pub mod registry;
+pub mod stl;
 
 use crate::deck::source::Span;
 use crate::math::{Real, Vec3};
