@@ -219,7 +219,9 @@ fn cylinder_walls_reflect_inside_and_outside_within_their_extent_and_limit_force
     };
     let inside = bounce(cyl(Side::Inside), vec3(0.005, 0.0, 0.0), false).expect("inside wall");
     let outside = bounce(cyl(Side::Outside), vec3(-0.015, 0.0, 0.0), false).expect("outside wall");
-    let beyond = bounce(cyl(Side::Inside), vec3(0.005, 0.0, 0.012), false);
+    // 4 mm beyond the rim (more than the radius): no contact; 2 mm beyond: the rim edge.
+    let beyond = bounce(cyl(Side::Inside), vec3(0.005, 0.0, 0.014), false);
+    let rim = bounce(cyl(Side::Inside), vec3(0.005, 0.0, 0.012), false);
     let clamped = bounce(floor_x(), vec3(-0.005, 0.0, 0.0), true).expect("plane");
     let plain = bounce(floor_x(), vec3(-0.005, 0.0, 0.0), false).expect("plane");
     println!(
@@ -227,7 +229,14 @@ fn cylinder_walls_reflect_inside_and_outside_within_their_extent_and_limit_force
          plane with limit_force {clamped:.4} vs plain dashpot {plain:.4}"
     );
     assert!(rel(inside, 0.5) < 5e-3 && rel(outside, 0.5) < 5e-3 && rel(plain, 0.5) < 5e-3);
-    assert!(beyond.is_none(), "a cylinder has no contact beyond lo..hi");
+    assert!(
+        beyond.is_none(),
+        "a cylinder has no contact farther than r beyond lo..hi"
+    );
+    assert!(
+        rim.is_some(),
+        "a sphere passing within r of the rim touches the rim edge"
+    );
     assert!(
         clamped > plain + 0.01,
         "clamping the attractive dashpot force raises the restitution"

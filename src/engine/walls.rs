@@ -8,7 +8,7 @@ use crate::math::{Real, Vec3};
 use crate::scene::clump::Mat3;
 use crate::scene::motion::Pose;
 use crate::scene::plan::Plan;
-use crate::scene::{PairParams, Side, TemplateId, WallShape};
+use crate::scene::{PairParams, TemplateId, WallShape};
 use std::cell::RefCell;
 use std::sync::Arc;
 
@@ -81,13 +81,13 @@ enum Geom {
     },
     /// Axis through `c` along the unit `a` (any direction: a rotation about another axis
     /// turns it); `lo..hi` is the extent along `a` measured from `c`.
+    /// Finite cylindrical shell: centre, unit axis, radius, extent along the axis.
     Cyl {
         c: Vec3,
         a: Vec3,
         r: Real,
         lo: Real,
         hi: Real,
-        inside: bool,
     },
     /// Six inward planes (point, normal); a dot product each avoids per-axis indexing.
     Box([(Vec3, Vec3); 6]),
@@ -103,20 +103,12 @@ impl Geom {
                 p: pose.apply(p),
                 n: pose.rotate(n),
             },
-            Geom::Cyl {
-                c,
-                a,
-                r,
-                lo,
-                hi,
-                inside,
-            } => Geom::Cyl {
+            Geom::Cyl { c, a, r, lo, hi } => Geom::Cyl {
                 c: pose.apply(c),
                 a: pose.rotate(a),
                 r,
                 lo,
                 hi,
-                inside,
             },
             Geom::Box(ref planes) => {
                 Geom::Box(planes.map(|(p, n)| (pose.apply(p), pose.rotate(n))))
@@ -141,7 +133,7 @@ impl WallGeom {
                 radius,
                 lo,
                 hi,
-                side,
+                ..
             } => {
                 let mut c = center;
                 c[axis] = 0.0;
@@ -153,7 +145,6 @@ impl WallGeom {
                     r: radius,
                     lo,
                     hi,
-                    inside: side == Side::Inside,
                 }
             }
             WallShape::Box(b) => Geom::Box(std::array::from_fn(|k| {
@@ -216,19 +207,9 @@ impl WallGeom {
     pub fn facet(&self, k: usize, x: Vec3) -> (Real, Vec3) {
         match self.shape {
             Geom::Plane { p, n } => ((x - p).dot(&n), n),
-            Geom::Cyl {
-                c,
-                a,
-                r,
-                lo,
-                hi,
-                inside,
-            } => {
+            Geom::Cyl { c, a, r, lo, hi } => {
                 let rel = x - c;
                 let s = rel.dot(&a);
-                if s < lo || s > hi {
-                    return (Real::INFINITY, Vec3::zeros());
-                }
                 let rho = rel - s * a;
                 let d = rho.norm();
                 if d == 0.0 {
@@ -237,7 +218,23 @@ impl WallGeom {
                     return (Real::INFINITY, Vec3::zeros());
                 }
                 let u = rho / d;
-                if inside { (r - d, -u) } else { (d - r, u) }
+                if s < lo || s > hi {
+                    // Beyond the extent the nearest wall point is on the rim circle: an edge,
+                    // touched from any direction (a particle passing over the rim of a ring
+                    // meets it smoothly instead of finding itself deep inside the shell).
+                    let rim = c + s.clamp(lo, hi) * a + r * u;
+                    let g = x - rim;
+                    let dist = g.norm();
+                    return if dist > 0.0 {
+                        (dist, g / dist)
+                    } else {
+                        (Real::INFINITY, Vec3::zeros())
+                    };
+                }
+                // The shell is two-sided, like a mesh: a particle that got over the rim to
+                // the other side touches that side.
+                let gap = d - r;
+                if gap >= 0.0 { (gap, u) } else { (-gap, -u) }
             }
             Geom::Box(ref planes) => {
                 let (p, n) = planes[k];
@@ -280,10 +277,14 @@ pub fn wall_contact<const TANG: bool, const ROLL: bool>(
 ) -> (Vec3, Vec3) {
     let delta = r - d;
     let point = x - d * n;
-    let v_rel = v - d * w.cross(&n) - wall.velocity_at(point);
+    // Lever arm to the middle of the overlap, r - delta/2, as for a pair (the pair formula
+    // as one sphere grows into a wall) and as LIGGGHTS does: oblique impacts and rolling
+    // then match LIGGGHTS to round-off (validation/cases/oblique, rolling).
+    let arm = r - 0.5 * delta;
+    let v_rel = v - arm * w.cross(&n) - wall.velocity_at(point);
     let w_rel = if ROLL { w - wall.omega() } else { w };
     let o = law::<TANG, ROLL>(p, delta, n, v_rel, w_rel, 1.0 / inv_i, hist, hist_dt, dt);
-    (o.f, -d * n.cross(&o.ft) + o.m_roll)
+    (o.f, -arm * n.cross(&o.ft) + o.m_roll)
 }
 
 /// The mesh-wall contacts of one particle (template `t`, centre `x`, radius `r`), each
@@ -380,7 +381,7 @@ mod tests {
             radius: 0.03,
             lo,
             hi,
-            side: Side::Inside,
+            side: crate::scene::Side::Inside,
         };
         let mut turned = WallGeom::new(&cyl(1, vec3(0.01, 0.0, 0.02), 0.1, 0.3), true, 0, 0.01);
         let quarter = Motion {

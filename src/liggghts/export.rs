@@ -427,19 +427,11 @@ fn wall_section(
 ) -> Result<Vec<PathBuf>, (PathBuf, std::io::Error)> {
     let mut meshes = Vec::new();
     let axes = ["x", "y", "z"];
-    if plan.tangential && !scene.walls.is_empty() {
-        warnings.push(
-            "wall contacts: demdeck takes the lever arm of the tangential force to the wall \
-             surface (r - delta), LIGGGHTS to the middle of the overlap (r - delta/2); spins \
-             after an oblique wall impact differ by about delta/(2 r)"
-                .into(),
-        );
-    }
     for (w, (name, wall)) in scene.walls.iter().enumerate() {
-        if !wall.motions.is_empty() {
+        if !wall.motions.is_empty() && !matches!(wall.shape, WallShape::Mesh { .. }) {
             warnings.push(format!(
-                "wall {name}: its motion is left out (LIGGGHTS moves mesh walls with `move/mesh`; \
-                 the export writes primitive walls, which stay in place)"
+                "wall {name}: its motion is left out (LIGGGHTS moves only mesh walls, with \
+                 `move/mesh`; this primitive wall stays in place)"
             ));
         }
         let id = ident(name);
@@ -465,20 +457,28 @@ fn wall_section(
                 let n = normal.normalize();
                 match (0..3).find(|&a| n[a].abs() == 1.0) {
                     Some(a) => prim(s, "", format!("{}plane {:e}", axes[a], point[a])),
-                    None => {
-                        let file = format!("{id}.stl");
-                        let path = out.join(&file);
-                        std::fs::write(&path, plane_stl(scene, point, n))
-                            .map_err(|e| (path.clone(), e))?;
-                        meshes.push(path);
-                        let _ = writeln!(
-                            s,
-                            "fix mesh_{id} all mesh/surface file {file} type {ty}\n\
-                             fix wall_{id} all wall/gran {} mesh n_meshes 1 meshes mesh_{id} {settings}",
-                            model(plan)
-                        );
-                    }
+                    None => meshes.push(mesh_wall(
+                        s,
+                        out,
+                        &id,
+                        ty,
+                        &settings,
+                        plan,
+                        plane_stl(scene, point, n),
+                    )?),
                 }
+            }
+            WallShape::Mesh { ref mesh, .. } => {
+                meshes.push(mesh_wall(
+                    s,
+                    out,
+                    &id,
+                    ty,
+                    &settings,
+                    plan,
+                    crate::scene::stl::write_stl_ascii(mesh, &id),
+                )?);
+                move_mesh(s, &id, &wall.motions, name, warnings);
             }
             WallShape::Cylinder {
                 axis,
@@ -531,6 +531,82 @@ fn wall_section(
     }
     let _ = writeln!(s, "fix integrate all nve/sphere\n");
     Ok(meshes)
+}
+
+/// Write an STL file for wall `id` and the `fix mesh/surface` + `fix wall/gran` lines using it.
+fn mesh_wall(
+    s: &mut String,
+    out: &Path,
+    id: &str,
+    ty: usize,
+    settings: &str,
+    plan: &Plan,
+    stl: String,
+) -> Result<PathBuf, (PathBuf, std::io::Error)> {
+    let file = format!("{id}.stl");
+    let path = out.join(&file);
+    std::fs::write(&path, stl).map_err(|e| (path.clone(), e))?;
+    let _ = writeln!(
+        s,
+        "fix mesh_{id} all mesh/surface file {file} type {ty}\n\
+         fix wall_{id} all wall/gran {} mesh n_meshes 1 meshes mesh_{id} {settings}",
+        model(plan)
+    );
+    Ok(path)
+}
+
+/// `fix move/mesh` for the motions of mesh wall `id`. LIGGGHTS's `wiggle` is x = A sin(w t)
+/// from the rest position, demdeck's `phase sin`; motions with a start or stop time, and
+/// `phase one_minus_cos`, have no `move/mesh` equivalent and are left out with a warning.
+fn move_mesh(
+    s: &mut String,
+    id: &str,
+    motions: &[crate::scene::motion::Motion],
+    name: &str,
+    warnings: &mut Vec<String>,
+) {
+    use crate::scene::motion::{MotionKind, WigglePhase};
+    for (k, m) in motions.iter().enumerate() {
+        let always = m.start == 0.0 && m.stop == Real::INFINITY;
+        let what = match m.kind {
+            MotionKind::Linear { velocity: v } if always => {
+                Some(format!("linear {:e} {:e} {:e}", v.x, v.y, v.z))
+            }
+            MotionKind::Rotate { axis, point, omega } if always && omega != 0.0 => {
+                let (a, period) = if omega > 0.0 {
+                    (axis, std::f64::consts::TAU / omega)
+                } else {
+                    (-axis, -std::f64::consts::TAU / omega)
+                };
+                Some(format!(
+                    "rotate origin {:e} {:e} {:e} axis {:e} {:e} {:e} period {period:e}",
+                    point.x, point.y, point.z, a.x, a.y, a.z
+                ))
+            }
+            MotionKind::Wiggle {
+                direction: d,
+                amplitude,
+                frequency,
+                phase: WigglePhase::Sin,
+            } if always => Some(format!(
+                "wiggle amplitude {:e} {:e} {:e} period {:e}",
+                amplitude * d.x,
+                amplitude * d.y,
+                amplitude * d.z,
+                1.0 / frequency
+            )),
+            _ => None,
+        };
+        match what {
+            Some(w) => {
+                let _ = writeln!(s, "fix move_{id}_{k} all move/mesh mesh mesh_{id} {w}");
+            }
+            None => warnings.push(format!(
+                "wall {name}: motion `{}` left out (it has a start/stop time or the one_minus_cos phase, which `move/mesh` cannot express)",
+                m.name
+            )),
+        }
+    }
 }
 
 /// The ids of the `fix wall/gran` lines written for a wall (six for a box).
