@@ -57,6 +57,7 @@ fn bed(n: usize) -> Scene {
         material: 0,
         mass,
         inertia: 0.4 * mass * r * r,
+        clump: None,
         span: Span::default(),
     };
     templates.insert("d5".into(), t);

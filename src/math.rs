@@ -4,6 +4,10 @@
 pub type Real = f64;
 /// A 3-vector (positions, velocities, forces).
 pub type Vec3 = nalgebra::Vector3<Real>;
+/// 3x3 matrix (inertia tensors, rotations).
+pub type Mat3 = nalgebra::Matrix3<Real>;
+/// Unit quaternion (orientations of rigid bodies).
+pub type Quat = nalgebra::UnitQuaternion<Real>;
 
 /// Shorthand constructor.
 #[inline]

@@ -221,14 +221,9 @@ impl<'a> Driver<'a> {
         Ok(self.summary())
     }
 
+    /// The particles' mass (a clump's members carry shares that sum to the body mass).
     fn total_mass(&self) -> Real {
-        let tpl: Vec<_> = self.scene.templates.values().collect();
-        self.eng
-            .state
-            .template
-            .iter()
-            .map(|&t| tpl[t as usize].mass)
-            .sum()
+        self.eng.state.mass.iter().sum()
     }
 
     /// Step until `t_end`, or until at rest when `rest = Some((threshold, hold))`. Returns

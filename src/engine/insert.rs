@@ -1,7 +1,9 @@
 //! Insertion: random sequential placement of a template mix in a region, without overlap
-//! with each other or with existing particles (hashed grid, no O(N^2)).
+//! with each other or with existing particles (hashed grid, no O(N^2)). Clumps are placed
+//! by their member spheres, each wholly inside the region, with a uniformly random
+//! orientation.
 
-use crate::math::{Real, Vec3};
+use crate::math::{Quat, Real, Vec3};
 use crate::scene::{Amount, Region, Scene, TemplateId};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -38,7 +40,7 @@ pub fn place(
 
 /// Number of particles per mix entry: by mass share, or a count split by number fraction
 /// f_i / m_i with largest remainders (ties to the earlier entry).
-fn counts(scene: &Scene, index: usize) -> Vec<usize> {
+pub(crate) fn counts(scene: &Scene, index: usize) -> Vec<usize> {
     let ins = &scene.inserts[index];
     let mass = |t: TemplateId| scene.templates[t as usize].mass;
     match ins.amount {
@@ -97,6 +99,54 @@ fn sample(region: &Region, r: Real, rng: &mut ChaCha8Rng) -> Option<Vec3> {
     }
 }
 
+/// Whether a sphere of radius `r` centred at `x` lies wholly inside the region.
+fn inside(region: &Region, x: Vec3, r: Real) -> bool {
+    match *region {
+        Region::Box(b) => (0..3).all(|a| x[a] - r >= b.lo[a] && x[a] + r <= b.hi[a]),
+        Region::Cylinder {
+            axis,
+            center,
+            radius,
+            lo,
+            hi,
+        } => {
+            let mut rho = x - center;
+            rho[axis] = 0.0;
+            x[axis] - r >= lo && x[axis] + r <= hi && rho.norm() + r <= radius
+        }
+        Region::Point(_) => true,
+    }
+}
+
+/// Uniformly random rotation on SO(3): Shoemake, "Uniform random rotations", Graphics
+/// Gems III (1992), from three uniform numbers.
+fn random_rotation(rng: &mut ChaCha8Rng) -> Quat {
+    use std::f64::consts::TAU;
+    let (u1, u2, u3): (Real, Real, Real) = (rng.random(), rng.random(), rng.random());
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    let q = nalgebra::Quaternion::new(
+        b * (TAU * u3).cos(),
+        a * (TAU * u2).sin(),
+        a * (TAU * u2).cos(),
+        b * (TAU * u3).sin(),
+    );
+    Quat::new_normalize(q)
+}
+
+/// The spheres of template `t` with its centre (of mass) at `x`, orientation `q`: member
+/// positions and radii (one sphere for a sphere template).
+pub fn spheres_of(scene: &Scene, t: TemplateId, x: Vec3, q: &Quat) -> Vec<(Vec3, Real)> {
+    let tpl = &scene.templates[t as usize];
+    match &tpl.clump {
+        None => vec![(x, tpl.radius)],
+        Some(c) => c
+            .members
+            .iter()
+            .map(|m| (x + q * m.pos, m.radius))
+            .collect(),
+    }
+}
+
 /// Everything that fit, and the number requested.
 pub(crate) fn place_partial(
     scene: &Scene,
@@ -104,6 +154,20 @@ pub(crate) fn place_partial(
     existing_x: &[Vec3],
     existing_r: &[Real],
 ) -> (Vec<(TemplateId, Vec3)>, usize) {
+    let (p, n) = place_oriented(scene, index, existing_x, existing_r);
+    (p.into_iter().map(|(t, x, _)| (t, x)).collect(), n)
+}
+
+/// Everything that fit (template, centre of mass, orientation), and the number requested.
+/// Sphere templates get the identity orientation and draw no extra random numbers, so
+/// sphere-only scenes place exactly as before clumps existed. A clump inserted `at` a
+/// point keeps its principal axes along x, y, z (x: smallest moment).
+pub fn place_oriented(
+    scene: &Scene,
+    index: usize,
+    existing_x: &[Vec3],
+    existing_r: &[Real],
+) -> (Vec<(TemplateId, Vec3, Quat)>, usize) {
     let ins = &scene.inserts[index];
     let mut rng =
         ChaCha8Rng::seed_from_u64(scene.seed ^ (index as u64 + 1).wrapping_mul(0x9E3779B97F4A7C15));
@@ -116,8 +180,17 @@ pub(crate) fn place_partial(
         order.swap(i, rng.random_range(0..=i));
     }
     let requested = order.len();
-    let radius = |t: TemplateId| scene.templates[t as usize].radius;
-    let r_new = ins.mix.iter().map(|&(t, _)| radius(t)).fold(0.0, Real::max);
+    let tpl = |t: TemplateId| &scene.templates[t as usize];
+    // Largest sphere that is placed (a member for clumps).
+    let sphere_r = |t: TemplateId| match &tpl(t).clump {
+        None => tpl(t).radius,
+        Some(c) => c.members.iter().map(|m| m.radius).fold(0.0, Real::max),
+    };
+    let r_new = ins
+        .mix
+        .iter()
+        .map(|&(t, _)| sphere_r(t))
+        .fold(0.0, Real::max);
     let r_all = existing_r.iter().copied().fold(r_new, Real::max);
     // Any overlapping pair is closer than r_new + r_all: a 27-cell neighbourhood suffices.
     let cell = (r_new + r_all).max(Real::MIN_POSITIVE);
@@ -126,34 +199,62 @@ pub(crate) fn place_partial(
     for (&x, &r) in existing_x.iter().zip(existing_r) {
         grid.entry(key(x)).or_default().push((x, r));
     }
+    let free = |grid: &HashMap<[i64; 3], Vec<(Vec3, Real)>>, x: Vec3, r: Real| {
+        let k = key(x);
+        for dz in -1..=1 {
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    let Some(cell) = grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) else {
+                        continue;
+                    };
+                    if cell
+                        .iter()
+                        .any(|&(y, ry)| (x - y).norm_squared() < (r + ry) * (r + ry))
+                    {
+                        return false;
+                    }
+                }
+            }
+        }
+        true
+    };
     let mut placed = Vec::with_capacity(requested);
+    let mut spheres = Vec::new();
     'particles: for &t in &order {
-        let r = radius(t);
+        let clump = tpl(t).clump.as_deref();
+        // A clump's centre may come as close to the boundary as its smallest member.
+        let r = clump.map_or(tpl(t).radius, |c| {
+            c.members
+                .iter()
+                .map(|m| m.radius)
+                .fold(Real::INFINITY, Real::min)
+        });
         for _ in 0..ATTEMPTS {
             let Some(x) = sample(&ins.region, r, &mut rng) else {
                 break 'particles;
             };
-            let k = key(x);
-            let mut free = true;
-            'search: for dz in -1..=1 {
-                for dy in -1..=1 {
-                    for dx in -1..=1 {
-                        let Some(cell) = grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) else {
-                            continue;
-                        };
-                        if cell
-                            .iter()
-                            .any(|&(y, ry)| (x - y).norm_squared() < (r + ry) * (r + ry))
-                        {
-                            free = false;
-                            break 'search;
-                        }
-                    }
+            let Some(c) = clump else {
+                if free(&grid, x, r) {
+                    grid.entry(key(x)).or_default().push((x, r));
+                    placed.push((t, x, Quat::identity()));
+                    continue 'particles;
                 }
-            }
-            if free {
-                grid.entry(k).or_default().push((x, r));
-                placed.push((t, x));
+                continue;
+            };
+            let q = match ins.region {
+                Region::Point(_) => Quat::identity(),
+                _ => random_rotation(&mut rng),
+            };
+            spheres.clear();
+            spheres.extend(c.members.iter().map(|m| (x + q * m.pos, m.radius)));
+            if spheres
+                .iter()
+                .all(|&(y, ry)| inside(&ins.region, y, ry) && free(&grid, y, ry))
+            {
+                for &(y, ry) in &spheres {
+                    grid.entry(key(y)).or_default().push((y, ry));
+                }
+                placed.push((t, x, q));
                 continue 'particles;
             }
         }

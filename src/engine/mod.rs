@@ -13,6 +13,7 @@
 //! Results are bit-identical for any number of rayon threads: every pass computes each
 //! item independently (per pair slot or per particle) and sums in a fixed order.
 
+pub mod bodies;
 pub mod contact;
 pub mod counters;
 mod guard;
@@ -24,6 +25,7 @@ pub mod state;
 mod step;
 pub mod walls;
 
+pub use bodies::Bodies;
 pub use counters::Counters;
 pub use insert::{InsertShort, place};
 pub use periodic::Periodic;
@@ -46,6 +48,9 @@ const PAR_PARTICLES: usize = 512;
 #[derive(Clone)]
 pub struct Engine<'a> {
     pub state: State,
+    /// Rigid bodies when `plan.clumps` (then every particle is a member sphere); empty
+    /// otherwise.
+    pub bodies: Bodies,
     scene: &'a Scene,
     plan: &'a Plan,
     walls: Vec<WallGeom>,
@@ -69,6 +74,8 @@ pub struct Engine<'a> {
     steps: u64,
     next_id: u64,
     lost: u64,
+    /// Id of the next body.
+    next_body: u64,
     contacts: usize,
     max_overlap: Real,
     counters: Counters,
@@ -99,6 +106,11 @@ impl<'a> Engine<'a> {
         let per = Periodic::new(scene);
         Ok(Engine {
             state: State::default(),
+            bodies: if plan.clumps {
+                Bodies::new(scene)
+            } else {
+                Bodies::default()
+            },
             scene,
             plan,
             any_moving: walls.iter().any(|w| w.moving),
@@ -116,6 +128,7 @@ impl<'a> Engine<'a> {
             steps: 0,
             next_id: 0,
             lost: 0,
+            next_body: 0,
             contacts: 0,
             max_overlap: 0.0,
             counters: Counters::default(),
@@ -125,24 +138,39 @@ impl<'a> Engine<'a> {
     /// Perform `scene.inserts[index]` against the current particles. When not all fit, the
     /// ones that did are kept and `Err(InsertShort)` says how many.
     pub fn insert(&mut self, index: usize) -> Result<usize, InsertShort> {
-        let (placed, requested) =
-            insert::place_partial(self.scene, index, &self.state.x, &self.state.radius);
         let v = self.scene.inserts[index].velocity;
-        for &(t, x) in &placed {
-            self.add_particle(t, x, v, Vec3::zeros());
-        }
-        if placed.len() < requested {
-            Err(InsertShort {
-                placed: placed.len(),
-                requested,
-            })
+        let requested;
+        let placed = if self.plan.clumps {
+            let p;
+            (p, requested) =
+                insert::place_oriented(self.scene, index, &self.state.x, &self.state.radius);
+            for &(t, x, q) in &p {
+                self.add_body(t, x, q, v, Vec3::zeros());
+            }
+            p.len()
         } else {
-            Ok(placed.len())
+            let p;
+            (p, requested) =
+                insert::place_partial(self.scene, index, &self.state.x, &self.state.radius);
+            for &(t, x) in &p {
+                self.add_particle(t, x, v, Vec3::zeros());
+            }
+            p.len()
+        };
+        if placed < requested {
+            Err(InsertShort { placed, requested })
+        } else {
+            Ok(placed)
         }
     }
 
     /// Add one particle; returns its id. Its position is wrapped along periodic axes.
+    /// In a clump scene it is a body of template `template` with the identity orientation
+    /// (and the id is the body's).
     pub fn add_particle(&mut self, template: TemplateId, mut x: Vec3, v: Vec3, w: Vec3) -> u64 {
+        if self.plan.clumps {
+            return self.add_body(template, x, crate::math::Quat::identity(), v, w);
+        }
         self.per.wrap(&mut x);
         let id = self.next_id;
         self.next_id += 1;
@@ -157,19 +185,56 @@ impl<'a> Engine<'a> {
         id
     }
 
+    /// Add a rigid body (clump scenes only): template `template` with its centre of mass at
+    /// `x`, orientation `q` (principal frame -> world), velocity `v`, angular velocity `w`
+    /// (world). Its members become particles with consecutive ids. Returns the body id.
+    pub fn add_body(
+        &mut self,
+        template: TemplateId,
+        mut x: Vec3,
+        q: crate::math::Quat,
+        v: Vec3,
+        w: Vec3,
+    ) -> u64 {
+        assert!(self.plan.clumps, "add_body needs a plan with clumps on");
+        self.per.wrap(&mut x);
+        let id = self.next_body;
+        self.next_body += 1;
+        let n0 = self.state.len();
+        let n = self
+            .bodies
+            .push(&mut self.state, id, self.next_id, template, (x, q), v, w);
+        self.next_id += n as u64;
+        for i in n0..n0 + n {
+            let mut xi = self.state.x[i];
+            self.per.wrap(&mut xi);
+            self.state.x[i] = xi;
+            self.x_build.push(xi);
+        }
+        self.wall_hist
+            .extend(std::iter::repeat_n(Vec3::zeros(), n * self.n_facets));
+        self.wall_touch.extend(std::iter::repeat_n(false, n));
+        self.need_rebuild = true;
+        self.forces_valid = false;
+        id
+    }
+
     pub fn time(&self) -> Real {
         self.steps as Real * self.plan.dt
     }
     pub fn steps(&self) -> u64 {
         self.steps
     }
-    /// Particles removed because they left the domain.
+    /// Particles (in a clump scene: bodies) removed because they left the domain.
     pub fn lost(&self) -> u64 {
         self.lost
     }
 
     /// Translational + rotational kinetic energy, J.
     pub fn kinetic_energy(&self) -> Real {
+        if self.plan.clumps {
+            return self.bodies.kinetic_energy();
+        }
         let s = &self.state;
         (0..s.len())
             .map(|i| {
@@ -183,7 +248,11 @@ impl<'a> Engine<'a> {
     pub fn potential_energy(&self) -> Real {
         let s = &self.state;
         let g = self.scene.gravity;
-        let mut e: Real = (0..s.len()).map(|i| -s.mass[i] * g.dot(&s.x[i])).sum();
+        let mut e: Real = if self.plan.clumps {
+            self.bodies.gravity_energy(g)
+        } else {
+            (0..s.len()).map(|i| -s.mass[i] * g.dot(&s.x[i])).sum()
+        };
         for k in 0..self.nl.n_pairs() {
             let (i, j) = (self.nl.pi[k] as usize, self.nl.pj[k] as usize);
             let delta = s.radius[i] + s.radius[j] - self.per.image(s.x[i] - s.x[j]).norm();

@@ -73,7 +73,8 @@ impl NeighborList {
         self.pj.len()
     }
 
-    /// Rebuild from positions. The old lists' history is carried over: `remap` maps old
+    /// Rebuild from positions. Particles with the same `group` (the members of one rigid
+    /// body) are never paired. The old lists' history is carried over: `remap` maps old
     /// particle indices to new ones (`u32::MAX` = removed) when particles were removed;
     /// `None` means old indices are unchanged (particles may have been appended). Along
     /// periodic axes positions must lie in `[lo, hi)` and distances are minimum images.
@@ -87,6 +88,7 @@ impl NeighborList {
         skin: Real,
         remap: Option<&[u32]>,
         per: &Periodic,
+        group: Option<&[u32]>,
     ) {
         let n = x.len();
         let grid = self.bin(x, r, skin, per);
@@ -113,7 +115,10 @@ impl NeighborList {
                             let range = cell_start[cell] as usize..cell_start[cell + 1] as usize;
                             for &j in &in_cell[range] {
                                 let j = j as usize;
-                                if j <= i || plan.pair(t[i], t[j]).is_none() {
+                                if j <= i
+                                    || plan.pair(t[i], t[j]).is_none()
+                                    || group.is_some_and(|g| g[i] == g[j])
+                                {
                                     continue;
                                 }
                                 let cut = r[i] + r[j] + skin;
@@ -311,6 +316,7 @@ mod tests {
         Plan {
             rolling: false,
             tangential: true,
+            clumps: false,
             n_types: 1,
             pair: vec![Some(PairParams::default())],
             n_walls: 0,
@@ -356,7 +362,7 @@ mod tests {
             .collect();
         let skin = 0.002;
         let mut nl = NeighborList::default();
-        nl.rebuild(&x, &r, &vec![0; n], &plan(), skin, None, &per);
+        nl.rebuild(&x, &r, &vec![0; n], &plan(), skin, None, &per, None);
         let mut expected = Vec::new();
         for i in 0..n {
             for j in i + 1..n {
@@ -387,7 +393,7 @@ mod tests {
         let t = vec![0; n];
         let skin = 0.002;
         let mut nl = NeighborList::default();
-        nl.rebuild(&x, &r, &t, &plan(), skin, None, &open());
+        nl.rebuild(&x, &r, &t, &plan(), skin, None, &open(), None);
         let mut expected = Vec::new();
         for i in 0..n {
             for j in i + 1..n {
@@ -426,6 +432,7 @@ mod tests {
             skin,
             Some(&map),
             &open(),
+            None,
         );
         assert!(nl.n_pairs() > 1000);
         for k in 0..nl.n_pairs() {

@@ -49,6 +49,29 @@ impl State {
         self.inv_inertia.push(1.0 / tpl.inertia);
     }
 
+    /// A member sphere of a rigid body: `(radius, mass share, inertia for the rolling cap)`.
+    pub(crate) fn push_member(
+        &mut self,
+        id: u64,
+        t: TemplateId,
+        (radius, mass, inertia): (Real, Real, Real),
+        x: Vec3,
+        v: Vec3,
+        w: Vec3,
+    ) {
+        self.id.push(id);
+        self.template.push(t);
+        self.radius.push(radius);
+        self.x.push(x);
+        self.v.push(v);
+        self.w.push(w);
+        self.f.push(Vec3::zeros());
+        self.torque.push(Vec3::zeros());
+        self.mass.push(mass);
+        self.inv_mass.push(1.0 / mass);
+        self.inv_inertia.push(1.0 / inertia);
+    }
+
     /// Keep the particles with `keep[i]`, preserving order (so sorted neighbour lists stay
     /// sorted after remapping). Returns the old -> new index map (`u32::MAX` = removed).
     pub(crate) fn retain(&mut self, keep: &[bool]) -> Vec<u32> {

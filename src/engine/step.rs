@@ -54,14 +54,18 @@ impl Engine<'_> {
         let t = Instant::now();
         let (ml, par) = min_len(self.state.len(), PAR_PARTICLES);
         self.counters.parallel_passes += par as u64;
-        let (disp2, out) = integrate::initial(
-            &mut self.state,
-            &mut self.x_build,
-            &self.removal,
-            &self.per,
-            dt,
-            ml,
-        );
+        let (disp2, out) = if self.plan.clumps {
+            (self.bodies).initial(&mut self.state, &self.x_build, &self.removal, &self.per, dt)
+        } else {
+            integrate::initial(
+                &mut self.state,
+                &mut self.x_build,
+                &self.removal,
+                &self.per,
+                dt,
+                ml,
+            )
+        };
         self.counters.integrate += t.elapsed();
         let half_skin = 0.5 * self.scene.skin;
         if out > 0 {
@@ -73,7 +77,11 @@ impl Engine<'_> {
         let t = Instant::now();
         let (ml, par) = min_len(self.state.len(), PAR_PARTICLES);
         self.counters.parallel_passes += par as u64;
-        let bad = integrate::final_(&mut self.state, dt, guard::MAX_SPEED, ml);
+        let bad = if self.plan.clumps {
+            (self.bodies).final_(&mut self.state, dt, guard::MAX_SPEED)
+        } else {
+            integrate::final_(&mut self.state, dt, guard::MAX_SPEED, ml)
+        };
         self.counters.integrate += t.elapsed();
         self.steps += 1;
         match bad {
@@ -90,10 +98,19 @@ impl Engine<'_> {
     /// rebuild the lists, carrying the survivors' history.
     fn remove_outside(&mut self) {
         let d = self.removal;
-        let keep: Vec<bool> = (self.state.x.iter())
-            .map(|x| (0..3).all(|a| x[a] >= d.lo[a] && x[a] <= d.hi[a]))
-            .collect();
+        // A body leaves as a whole, when its centre of mass does.
+        let keep: Vec<bool> = if self.plan.clumps {
+            self.bodies.keep_mask(&d)
+        } else {
+            (self.state.x.iter())
+                .map(|x| (0..3).all(|a| x[a] >= d.lo[a] && x[a] <= d.hi[a]))
+                .collect()
+        };
         let map = self.state.retain(&keep);
+        let bodies_before = self.bodies.len();
+        if self.plan.clumps {
+            self.bodies.retain(&keep);
+        }
         let nf = self.n_facets;
         let mut n = 0;
         for (i, &k) in keep.iter().enumerate() {
@@ -106,7 +123,11 @@ impl Engine<'_> {
         self.wall_hist.truncate(n * nf);
         self.wall_touch.truncate(n);
         self.x_build.truncate(n);
-        self.lost += (keep.len() - n) as u64;
+        self.lost += if self.plan.clumps {
+            (bodies_before - self.bodies.len()) as u64
+        } else {
+            (keep.len() - n) as u64
+        };
         self.rebuild(Some(&map));
     }
 
@@ -121,6 +142,7 @@ impl Engine<'_> {
             self.scene.skin,
             remap,
             &self.per,
+            self.plan.clumps.then_some(&self.bodies.body_of[..]),
         );
         self.x_build.copy_from_slice(&s.x);
         self.need_rebuild = false;
@@ -184,6 +206,11 @@ impl Engine<'_> {
             (true, true) => self.wall_pass::<true, true>(hist_dt),
         };
         self.counters.walls += t.elapsed();
+        if self.plan.clumps {
+            let t = Instant::now();
+            self.bodies.reduce(&self.state, self.scene.gravity);
+            self.counters.integrate += t.elapsed();
+        }
         self.contacts = pw.count + ww.count;
         self.max_overlap = pw.ratio.max(ww.ratio);
         if self.max_overlap > guard::MAX_OVERLAP {

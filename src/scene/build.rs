@@ -703,9 +703,16 @@ pub fn plan_of(scene: &Scene) -> Plan {
             axes.join(" ")
         )
     });
+    let clumps = scene.has_clumps();
+    notes.push(if clumps {
+        "clumps: on, rigid multi-sphere bodies (contacts between member spheres of different bodies)".to_string()
+    } else {
+        "clumps: off, sphere-only kernel".to_string()
+    });
     Plan {
         rolling,
         tangential,
+        clumps,
         n_types,
         pair,
         n_walls,

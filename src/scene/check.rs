@@ -48,18 +48,25 @@ pub fn trial_inserts(scene: &Scene) -> (Vec<usize>, Diagnostics) {
     let mut before_run = true;
     for st in &scene.stages {
         match st {
-            Stage::Insert(i) if before_run => match crate::engine::place(scene, *i, &x, &r) {
-                Ok(p) => {
-                    counts[*i] = p.len();
-                    for (t, pos) in p {
-                        x.push(pos);
-                        r.push(scene.templates[t as usize].radius);
+            Stage::Insert(i) if before_run => {
+                match crate::engine::insert::place_oriented(scene, *i, &x, &r) {
+                    (p, requested) if p.len() == requested => {
+                        counts[*i] = p.len();
+                        for (t, pos, q) in p {
+                            for (y, ry) in crate::engine::insert::spheres_of(scene, t, pos, &q) {
+                                x.push(y);
+                                r.push(ry);
+                            }
+                        }
                     }
-                }
-                Err(s) => {
-                    let ins = &scene.inserts[*i];
-                    counts[*i] = s.placed;
-                    diags.push(
+                    (p, requested) => {
+                        let s = crate::engine::InsertShort {
+                            placed: p.len(),
+                            requested,
+                        };
+                        let ins = &scene.inserts[*i];
+                        counts[*i] = s.placed;
+                        diags.push(
                         Diagnostic::error(format!(
                             "insert `{}` cannot place {} particles without overlap: its region holds {} (found by trial placement with the deck seed)",
                             ins.name, s.requested, s.placed
@@ -67,8 +74,9 @@ pub fn trial_inserts(scene: &Scene) -> (Vec<usize>, Diagnostics) {
                         .at(ins.span, format!("only {} of {} fit", s.placed, s.requested))
                         .help("enlarge the region (random packing fills about 30 % of its volume) or ask for fewer particles"),
                     );
+                    }
                 }
-            },
+            }
             Stage::Insert(i) => counts[*i] = estimate(scene, *i),
             _ => before_run = false,
         }
@@ -128,13 +136,43 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
     }
     let _ = writeln!(o, "\ntemplates");
     for t in scene.templates.values() {
+        let Some(c) = &t.clump else {
+            let _ = writeln!(
+                o,
+                "  {:<10} sphere d {}, mass {:.4e} kg, material {}",
+                t.name,
+                mm(2.0 * t.radius),
+                t.mass,
+                mats[t.material as usize]
+            );
+            continue;
+        };
+        let p = &c.props;
+        let [a, b, cc] = p.axis_lengths;
         let _ = writeln!(
             o,
-            "  {:<10} sphere d {}, mass {:.4e} kg, material {}",
+            "  {:<10} clump of {} spheres (scale {:.4}), mass {:.4e} kg (bound {:.1e} rel), d_eq {}, axes {} / {} / {} (minor/intermediate/major), aspect ratio {:.3}, sphericity {:.3}, material {}",
             t.name,
-            mm(2.0 * t.radius),
+            c.members.len(),
+            c.scale,
             t.mass,
+            p.volume_err_bound / p.volume,
+            mm(p.d_eq),
+            mm(a),
+            mm(b),
+            mm(cc),
+            p.aspect_ratio,
+            p.sphericity,
             mats[t.material as usize]
+        );
+        let _ = writeln!(
+            o,
+            "             principal moments {:.4e} / {:.4e} / {:.4e} kg m2 (bound {:.1e} rel), bounding radius {}",
+            c.moments[0],
+            c.moments[1],
+            c.moments[2],
+            p.inertia_rel_err_bound,
+            mm(t.radius)
         );
     }
     let _ = writeln!(o, "\nwalls");
@@ -309,10 +347,33 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
         let _ = writeln!(o, "  measure {} {:?}, {when}", m.name, m.kind);
     }
     let _ = writeln!(o, "\nplan");
-    let _ = writeln!(
-        o,
-        "  particles: {n} spheres (sphere-only kernel, no body indirection)"
-    );
+    if plan.clumps {
+        let members: usize = (0..scene.inserts.len())
+            .map(|i| {
+                let per = crate::engine::insert::counts(scene, i);
+                let expected: usize = per.iter().sum();
+                let m: usize = (scene.inserts[i].mix.iter().zip(&per))
+                    .map(|(&(t, _), c)| {
+                        c * scene.templates[t as usize]
+                            .clump
+                            .as_ref()
+                            .map_or(1, |c| c.members.len())
+                    })
+                    .sum();
+                // Scaled to what was (or is expected to be) placed.
+                m * counts[i] / expected.max(1)
+            })
+            .sum();
+        let _ = writeln!(
+            o,
+            "  particles: clumps: on, {n} bodies, {members} member spheres"
+        );
+    } else {
+        let _ = writeln!(
+            o,
+            "  particles: {n} spheres (clumps: off, sphere-only kernel, no body indirection)"
+        );
+    }
     for note in &plan.notes {
         let _ = writeln!(o, "  {note}");
     }

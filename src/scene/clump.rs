@@ -31,15 +31,11 @@
 //! the midpoint rule on the final slabs (at least [`SURFACE_SAMPLES`] points). It carries no
 //! bound; it is accurate to ~1e-5 relative in the tests.
 
+pub use crate::math::{Mat3, Quat};
 use crate::math::{Real, Vec3};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 use std::f64::consts::PI;
-
-/// 3x3 matrix (nalgebra); belongs in `math.rs` once this module is wired in.
-pub type Mat3 = nalgebra::Matrix3<Real>;
-/// Unit quaternion (nalgebra); belongs in `math.rs` once this module is wired in.
-pub type Quat = nalgebra::UnitQuaternion<Real>;
 
 /// One sphere of a clump, in the body frame, metres.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -48,17 +48,36 @@ impl Material {
     }
 }
 
-/// A particle template (spheres for now; clumps come later).
+/// A particle template: a sphere, or a clump (rigid cluster of spheres) when `clump` is set.
 #[derive(Clone, Debug)]
 pub struct Template {
     pub name: String,
+    /// Sphere radius; for a clump the radius of its bounding sphere about the centre of mass.
     pub radius: Real,
     pub material: MaterialId,
-    /// kg, from the material density
+    /// kg, from the material density (a clump's: the body mass, which the pair constants use)
     pub mass: Real,
-    /// moment of inertia of the solid sphere, 2/5 m r^2
+    /// Moment of inertia of the solid sphere, 2/5 m r^2; for a clump its smallest principal
+    /// moment (the conservative choice for the rolling-torque cap).
     pub inertia: Real,
+    pub clump: Option<std::sync::Arc<Clump>>,
     pub span: Span,
+}
+
+/// A multi-sphere body in its principal frame (centre of mass at the origin, x along the
+/// smallest principal moment), already scaled.
+#[derive(Clone, Debug)]
+pub struct Clump {
+    pub members: Vec<clump::Member>,
+    /// Each member's share of the body mass, by volume fraction r^3 / sum r^3 (kg): what the
+    /// measures see as a member's mass. Dynamics use the body mass and inertia only.
+    pub member_mass: Vec<Real>,
+    /// Principal moments (ascending), kg m2.
+    pub moments: [Real; 3],
+    /// Scale factor applied to the template's spheres.
+    pub scale: Real,
+    /// Mass properties of the scaled union (for `demdeck check`).
+    pub props: clump::MassProps,
 }
 
 /// Which side of a cylinder wall the particles are on.
@@ -280,7 +299,12 @@ pub struct Scene {
 }
 
 impl Scene {
-    /// Largest template radius, m.
+    /// Whether any template is a clump (then the engine runs rigid bodies).
+    pub fn has_clumps(&self) -> bool {
+        self.templates.values().any(|t| t.clump.is_some())
+    }
+
+    /// Largest template radius (a clump's bounding radius), m.
     pub fn max_radius(&self) -> Real {
         self.templates
             .values()

@@ -10,6 +10,10 @@ pub struct Plan {
     pub rolling: bool,
     /// Some pair has mu > 0: the tangential spring with history runs.
     pub tangential: bool,
+    /// Some template is a clump: every particle is a member sphere of a rigid body (a
+    /// sphere template is a one-member body) and the body integrator runs. Off: the
+    /// sphere-only kernel, no body indirection.
+    pub clumps: bool,
     /// Number of template types; `pair[i * n_types + j]` are the constants for templates i, j.
     pub n_types: usize,
     /// Per template pair constants; `None` where the material pair has no law (then the

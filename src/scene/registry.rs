@@ -111,10 +111,10 @@ pub static COMMANDS: &[CommandSpec] = &[
     },
     CommandSpec {
         name: "template",
-        summary: "a particle template: a sphere of a material",
-        syntax: "template NAME sphere diameter D material MAT    (or radius R)",
-        example: "template pom5 sphere diameter 5 mm material pom",
-        defaults: "-",
+        summary: "a particle template: a sphere of a material, or a clump (rigid cluster of spheres)",
+        syntax: "template NAME sphere diameter D material MAT    (or radius R)\ntemplate NAME clump file PATH [scale S | diameter D | minor D] material MAT\ntemplate NAME clump spheres X Y Z R [X Y Z R ...] [scale S | diameter D | minor D] material MAT",
+        example: "template pom5 sphere diameter 5 mm material pom\ntemplate g45 clump file templates/gravel10.txt minor 4.5 mm material gravel",
+        defaults: "clump: PATH relative to the deck's folder (format: src/scene/clump.rs, `# units mm` then `x y z r` per line); inline spheres in deck lengths (bare numbers are metres).\nSize: scale S multiplies the spheres (default 1); diameter D scales to volume-equivalent diameter D; minor D scales the minor axis (the shortest principal extent) to D, the study's size classes.\nMass, centre of mass and principal inertia of the union of the spheres (overlaps counted once) with relative bound 1e-4; the template is moved to its principal frame.",
         build: build_template,
     },
     CommandSpec {
@@ -385,7 +385,13 @@ fn build_template(b: &mut Builder, c: &Command) {
     let Some(name) = a.word("a template name") else {
         return;
     };
-    if a.choice("a template kind", &["sphere"]).is_none() {
+    let Some(kind) = a.choice("a template kind", &["sphere", "clump"]) else {
+        return;
+    };
+    if kind.node == "clump" {
+        if let Some(parsed) = parse_clump(&mut a, b.sources) {
+            finish_clump(b, name, parsed);
+        }
         return;
     }
     let (mut radius, mut material) = (None, None);
@@ -414,6 +420,183 @@ fn build_template(b: &mut Builder, c: &Command) {
         material: mid,
         mass,
         inertia: 0.4 * mass * radius * radius,
+        clump: None,
+        span: name.span,
+    };
+    b.declare_template(name, t);
+}
+
+/// Relative bound on volume and principal moments for clump mass properties.
+const CLUMP_TOL: Real = 1e-4;
+
+/// `template NAME clump file PATH | spheres X Y Z R ... [scale S | diameter D | minor D]
+/// material MAT`.
+/// A clump's spheres (deck units), material and size keyword (`scale`, `diameter`,
+/// `minor`) with its value.
+type ClumpArgs = (
+    Vec<super::clump::Member>,
+    Spanned<String>,
+    Option<(String, Real)>,
+);
+
+fn parse_clump(a: &mut Args, sources: &crate::deck::SourceMap) -> Option<ClumpArgs> {
+    let mut members = Vec::new();
+    let (mut material, mut size) = (None, None::<(String, Real, crate::deck::Span)>);
+    let mut ok = true;
+    while let Some(k) = a.key(&["file", "spheres", "scale", "diameter", "minor", "material"]) {
+        match k.node.as_str() {
+            "file" => {
+                let Some(path) = a.word("a template file path") else {
+                    ok = false;
+                    continue;
+                };
+                let full = sources.dir_of(path.span.file).join(&path.node);
+                let text = match std::fs::read_to_string(&full) {
+                    Ok(t) => t,
+                    Err(e) => {
+                        a.diags.push(
+                            Diagnostic::error(format!(
+                                "cannot read template file `{}`: {e}",
+                                full.display()
+                            ))
+                            .at(path.span, "this file")
+                            .help("the path is relative to the deck's folder"),
+                        );
+                        ok = false;
+                        continue;
+                    }
+                };
+                match super::clump::parse_template_file(&text, &path.node) {
+                    Ok(m) => members = m,
+                    Err(e) => {
+                        a.diags.push(
+                            Diagnostic::error(format!(
+                                "template file {}:{}:{}: {}",
+                                e.file, e.line, e.column, e.message
+                            ))
+                            .at(path.span, "in this file")
+                            .help("one sphere `x y z r` per line after a `# units mm` header"),
+                        );
+                        ok = false;
+                    }
+                }
+            }
+            "spheres" => {
+                // Groups of four lengths until the next keyword.
+                while !a.at_end() && a.peek_word().is_none() {
+                    let p = a.vec3(Dim::LENGTH, "sphere centre");
+                    let r = a.positive(Dim::LENGTH, "sphere radius");
+                    match (p, r) {
+                        (Some(pos), Some(radius)) => {
+                            members.push(super::clump::Member { pos, radius })
+                        }
+                        _ => {
+                            ok = false;
+                            break;
+                        }
+                    }
+                }
+                if members.is_empty() && ok {
+                    a.diags.push(
+                        Diagnostic::error("`spheres` needs at least one sphere `X Y Z R`")
+                            .at(k.span, "no spheres follow"),
+                    );
+                    ok = false;
+                }
+            }
+            "material" => material = a.word("a material name"),
+            key => {
+                let v = if key == "scale" {
+                    a.positive(Dim::NONE, "scale factor")
+                } else {
+                    a.positive(Dim::LENGTH, key)
+                };
+                match (v, &size) {
+                    (Some(_), Some((prev, _, sp))) => {
+                        a.diags.push(
+                            Diagnostic::error(format!(
+                                "`{key}` and `{prev}` both set the clump's size"
+                            ))
+                            .at(k.span, "second size")
+                            .also(*sp, "first size")
+                            .help("give one of scale, diameter (volume-equivalent), minor (minor-axis diameter)"),
+                        );
+                        ok = false;
+                    }
+                    (Some(v), None) => size = Some((key.to_string(), v, k.span)),
+                    (None, _) => ok = false,
+                }
+            }
+        }
+    }
+    if !a.has("file") && !a.has("spheres") {
+        a.require(&["file"]);
+        ok = false;
+    }
+    if a.has("file") && a.has("spheres") {
+        a.diags.push(
+            Diagnostic::error("a clump takes its spheres from `file` or `spheres`, not both")
+                .at(a.cmd.name.span, "this template"),
+        );
+        ok = false;
+    }
+    ok &= a.require(&["material"]);
+    let material = material.filter(|_| ok && !members.is_empty())?;
+    Some((members, material, size.map(|(k, v, _)| (k, v))))
+}
+
+fn finish_clump(b: &mut Builder, name: Spanned<String>, (mut members, material, size): ClumpArgs) {
+    let Some(mid) = b.material_id(&material) else {
+        return;
+    };
+    let density = b.materials[mid as usize].density;
+    let raw = super::clump::mass_properties(&members, density, CLUMP_TOL);
+    let scale = match size {
+        None => 1.0,
+        Some((k, v)) => match k.as_str() {
+            "scale" => v,
+            "diameter" => v / raw.d_eq,
+            _ => v / raw.axis_lengths[0],
+        },
+    };
+    // Recomputed on the scaled spheres (rather than scaled by s^3, s^5) so that the frame,
+    // the moments and the reported bounds are those of the union actually simulated.
+    let props = if scale == 1.0 {
+        raw
+    } else {
+        let m: Vec<_> = (members.iter())
+            .map(|m| super::clump::Member {
+                pos: m.pos * scale,
+                radius: m.radius * scale,
+            })
+            .collect();
+        members = m;
+        super::clump::mass_properties(&members, density, CLUMP_TOL)
+    };
+    let scaled = props.to_principal(&members);
+    let sum_r3: Real = scaled.iter().map(|m| m.radius.powi(3)).sum();
+    let member_mass = scaled
+        .iter()
+        .map(|m| props.mass * m.radius.powi(3) / sum_r3)
+        .collect();
+    let radius = scaled
+        .iter()
+        .map(|m| m.pos.norm() + m.radius)
+        .fold(0.0, Real::max);
+    let moments = props.principal_moments;
+    let t = Template {
+        name: name.node.clone(),
+        radius,
+        material: mid,
+        mass: props.mass,
+        inertia: moments[0],
+        clump: Some(std::sync::Arc::new(super::Clump {
+            members: scaled,
+            member_mass,
+            moments,
+            scale,
+            props,
+        })),
         span: name.span,
     };
     b.declare_template(name, t);

@@ -91,6 +91,7 @@ impl SceneBuilder {
             material,
             mass,
             inertia: 0.4 * mass * radius * radius,
+            clump: None,
             span: Span::default(),
         };
         self.scene.templates.insert(name.into(), t);
