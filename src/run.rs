@@ -281,9 +281,34 @@ impl<'a> Driver<'a> {
         for p in &mut self.probes {
             p.observe(&self.eng, self.scene);
         }
+        // Body columns are gathered at most once per output time, clump scenes only.
+        let mut cols: Option<(Vec<u64>, Vec<[f64; 4]>, Vec<f64>)> = None;
         for (dump, sched) in &mut self.dumps {
             if sched.due(t, dt) || force {
                 let st = &self.eng.state;
+                let b = &self.eng.bodies;
+                if !b.is_empty() && cols.is_none() {
+                    let tpl: Vec<_> = self.scene.templates.values().collect();
+                    cols = Some((
+                        b.body_of.iter().map(|&k| b.id[k as usize]).collect(),
+                        b.q.iter().map(|q| [q.w, q.i, q.j, q.k]).collect(),
+                        (b.template.iter())
+                            .map(|&t| tpl[t as usize].clump.as_ref().map_or(1.0, |c| c.scale))
+                            .collect(),
+                    ));
+                }
+                let bodies = cols.as_ref().map(|(member_body, quats, scales)| {
+                    crate::output::h5::BodyFrame {
+                        member_body,
+                        id: &b.id,
+                        position: &b.x,
+                        quaternion: quats,
+                        velocity: &b.v,
+                        omega: &b.w,
+                        template: &b.template,
+                        scale: scales,
+                    }
+                });
                 dump.write_frame(&Frame {
                     step: self.eng.steps(),
                     time: t,
@@ -294,6 +319,7 @@ impl<'a> Driver<'a> {
                     radius: &st.radius,
                     template: &st.template,
                     force: &st.f,
+                    bodies,
                 })?;
             }
         }

@@ -29,7 +29,13 @@ fn torque_free_asymmetric_top_conserves_energy_and_angular_momentum() {
     let (scene, plan) = scene_of("top", &top_deck("2 us"), &[]);
     let mut e = Engine::new(&scene, &plan);
     let q = Quat::from_euler_angles(0.3, -0.7, 1.1);
-    e.add_body(0, Vec3::zeros(), q, Vec3::zeros(), vec3(120.0, -80.0, 200.0));
+    e.add_body(
+        0,
+        Vec3::zeros(),
+        q,
+        Vec3::zeros(),
+        vec3(120.0, -80.0, 200.0),
+    );
     let (e0, l0) = (e.kinetic_energy(), e.bodies.angular_momentum(0));
     let (mut de, mut dl): (Real, Real) = (0.0, 0.0);
     for k in 0..100_000 {
@@ -48,7 +54,10 @@ fn torque_free_asymmetric_top_conserves_energy_and_angular_momentum() {
     // The body really tumbles (the body-frame angular velocity changes).
     let wb = body_frame_omega(&e);
     let wb0 = q.inverse_transform_vector(&vec3(120.0, -80.0, 200.0));
-    assert!((wb - wb0).norm() > 0.1 * wb0.norm(), "no tumbling: {wb:?} vs {wb0:?}");
+    assert!(
+        (wb - wb0).norm() > 0.1 * wb0.norm(),
+        "no tumbling: {wb:?} vs {wb0:?}"
+    );
 }
 
 #[test]
@@ -140,7 +149,10 @@ fn dumbbell_dropped_flat_lands_without_spin() {
         0.5 * e2
     );
     assert!(w.norm() < 1e-9 && vx.abs() < 1e-12);
-    assert!((vz - 0.5 * e2).abs() < 0.01 * 0.5 * e2, "restitution of the body: {vz}");
+    assert!(
+        (vz - 0.5 * e2).abs() < 0.01 * 0.5 * e2,
+        "restitution of the body: {vz}"
+    );
 }
 
 #[test]
@@ -169,7 +181,12 @@ fn dumbbell_dropped_tilted_acquires_the_spin_of_the_impulse() {
 }
 
 /// Clumps with random velocities and spins at the nodes of a grid in a box.
-fn gas(name: &str, en: Real, mu: Real, n_side: usize) -> (demdeck::scene::Scene, demdeck::scene::plan::Plan) {
+fn gas(
+    name: &str,
+    en: Real,
+    mu: Real,
+    n_side: usize,
+) -> (demdeck::scene::Scene, demdeck::scene::plan::Plan) {
     let h = 0.006 * n_side as Real / 2.0 + 0.004;
     let deck = format!(
         "domain -0.1 0.1 -0.1 0.1 -0.1 0.1\ngravity 0 0 0\n{}\
@@ -260,7 +277,10 @@ fn clump_resting_on_a_plane_does_not_creep() {
         e.bodies.v[0].norm(),
         e.contact_count()
     );
-    assert!(e.contact_count() >= 3, "a clump at rest stands on three points or more");
+    assert!(
+        e.contact_count() >= 3,
+        "a clump at rest stands on three points or more"
+    );
     assert!(dx < 1e-9);
 }
 
@@ -304,7 +324,11 @@ fn clumps_are_bit_identical_with_one_and_two_threads() {
     let (x1, q1) = pour(1);
     let (x2, q2) = pour(2);
     let same = x1.len() == x2.len()
-        && x1.iter().zip(&x2).all(|(a, b)| a.iter().zip(b.iter()).all(|(p, q)| p.to_bits() == q.to_bits()));
+        && x1.iter().zip(&x2).all(|(a, b)| {
+            a.iter()
+                .zip(b.iter())
+                .all(|(p, q)| p.to_bits() == q.to_bits())
+        });
     let same_q = q1 == q2;
     println!("member positions bit-identical: {same}, orientations identical: {same_q}");
     assert!(same && same_q);

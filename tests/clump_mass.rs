@@ -10,7 +10,10 @@ use std::f64::consts::PI;
 const RHO: f64 = 2760.0;
 
 fn header() -> String {
-    format!("domain -0.1 0.1 -0.1 0.1 -0.1 0.1\n{}", materials(0.8, 0.5, 0.4, 0.5))
+    format!(
+        "domain -0.1 0.1 -0.1 0.1 -0.1 0.1\n{}",
+        materials(0.8, 0.5, 0.4, 0.5)
+    )
 }
 
 #[test]
@@ -26,7 +29,10 @@ fn two_touching_equal_spheres_are_exact() {
     let c = t.clump.as_ref().unwrap();
     let r: f64 = 1e-3;
     let m1 = RHO * 4.0 / 3.0 * PI * r.powi(3);
-    let (ia, ic) = (2.0 * 0.4 * m1 * r * r, 2.0 * (0.4 * m1 * r * r + m1 * r * r));
+    let (ia, ic) = (
+        2.0 * 0.4 * m1 * r * r,
+        2.0 * (0.4 * m1 * r * r + m1 * r * r),
+    );
     println!(
         "mass {:.6e} kg (expected {:.6e}), moments {:?} (expected {ia:.6e}, {ic:.6e}, {ic:.6e}), bounds {:.1e} / {:.1e}",
         t.mass,
@@ -38,7 +44,10 @@ fn two_touching_equal_spheres_are_exact() {
     assert!((t.mass - 2.0 * m1).abs() < 1e-12 * m1);
     assert!((c.moments[0] - ia).abs() < 1e-9 * ia);
     assert!((c.moments[1] - ic).abs() < 1e-9 * ic && (c.moments[2] - ic).abs() < 1e-9 * ic);
-    assert_eq!(c.props.volume_err_bound, 0.0, "disjoint spheres: closed form");
+    assert_eq!(
+        c.props.volume_err_bound, 0.0,
+        "disjoint spheres: closed form"
+    );
     // The pair constants use the body mass: m_eff = M/2 for two equal clumps.
     let p = plan.pair(0, 0).unwrap();
     assert!((p.meff - t.mass / 2.0).abs() < 1e-15);
@@ -69,9 +78,18 @@ fn overlapping_spheres_match_the_lens_volume_within_the_reported_bound() {
         t.mass,
         RHO * v
     );
-    assert!(err <= p.volume_err_bound, "error exceeds the reported bound");
-    assert!(p.volume_err_bound / v <= 1e-4, "bound above the 1e-4 tolerance");
-    assert!(p.volume_err_bound > 0.0, "overlap needs the slab integration");
+    assert!(
+        err <= p.volume_err_bound,
+        "error exceeds the reported bound"
+    );
+    assert!(
+        p.volume_err_bound / v <= 1e-4,
+        "bound above the 1e-4 tolerance"
+    );
+    assert!(
+        p.volume_err_bound > 0.0,
+        "overlap needs the slab integration"
+    );
     assert!((t.mass - RHO * p.volume).abs() < 1e-12 * t.mass);
     // Axisymmetric about the centre line: the two larger moments agree within the bound.
     let m = t.clump.as_ref().unwrap().moments;
@@ -119,13 +137,20 @@ fn template_file_errors_point_at_the_path_with_the_files_position() {
         "{}template g clump file bad.txt material gravel\n",
         header()
     );
-    let text = errors_of("badfile", &deck, &[("bad.txt", "# units mm\n0 0 0 1\n0 0 x 1\n")]);
+    let text = errors_of(
+        "badfile",
+        &deck,
+        &[("bad.txt", "# units mm\n0 0 0 1\n0 0 x 1\n")],
+    );
     println!("{text}");
     assert!(text.contains("bad.txt:3:"), "file line:col in the message");
     assert!(text.contains("badfile.deck:"), "located in the deck");
     let text = errors_of(
         "twosizes",
-        &format!("{}template g clump file g.txt scale 2 minor 4 mm material gravel\n", header()),
+        &format!(
+            "{}template g clump file g.txt scale 2 minor 4 mm material gravel\n",
+            header()
+        ),
         &[("g.txt", GRAVEL10)],
     );
     assert!(text.contains("both set the clump's size"), "{text}");

@@ -70,6 +70,7 @@ impl Particles {
             radius: &self.radius,
             template: &self.template,
             force: &self.force,
+            bodies: None,
         }
     }
 }

@@ -18,6 +18,22 @@
 //!     └── ...
 //! ```
 //!
+//! Clump scenes: the rows above are the member spheres (`id` per sphere, `template` of its
+//! body), and every frame adds the member's body and the bodies themselves:
+//!
+//! ```text
+//!     │   ├── body            u64 [N]      body id of each member sphere
+//!     │   ├── body_id         u64 [B]
+//!     │   ├── body_position   f64 [B, 3]   m, centre of mass
+//!     │   ├── body_quaternion f64 [B, 4]   (w, x, y, z), principal frame -> world
+//!     │   ├── body_velocity   f64 [B, 3]   m/s
+//!     │   ├── body_omega      f64 [B, 3]   rad/s
+//!     │   ├── body_template   u16 [B]
+//!     │   └── body_scale      f64 [B]      the template's scale factor
+//! ```
+//!
+//! Sphere-only scenes write exactly the datasets above (no `body*`).
+//!
 //! Frame groups are numbered from 0 with at least six zero-padded digits, so they sort in
 //! time order by name. Only the fields the deck's dump asks for are written; every dataset
 //! has a string attribute `unit`. Row `i` of every dataset in a frame is the same particle
@@ -70,6 +86,22 @@ pub struct Frame<'a> {
     pub radius: &'a [f64],
     pub template: &'a [u16],
     pub force: &'a [Vec3],
+    /// Clump scenes only: the bodies of the member spheres above.
+    pub bodies: Option<BodyFrame<'a>>,
+}
+
+/// The rigid bodies of a frame (clump scenes).
+pub struct BodyFrame<'a> {
+    /// Per member sphere (row of [`Frame`]): its body id.
+    pub member_body: &'a [u64],
+    pub id: &'a [u64],
+    pub position: &'a [Vec3],
+    /// (w, x, y, z) per body.
+    pub quaternion: &'a [[f64; 4]],
+    pub velocity: &'a [Vec3],
+    pub omega: &'a [Vec3],
+    pub template: &'a [u16],
+    pub scale: &'a [f64],
 }
 
 #[derive(thiserror::Error, Debug)]
@@ -268,6 +300,7 @@ impl H5Dump {
             group,
             time: frame.time,
             count,
+            bodies: frame.bodies.is_some(),
         });
         self.write_sidecar()
     }
@@ -323,6 +356,34 @@ impl H5Dump {
                 DumpField::Force => write_vec3(&group, field, frame.force)?,
             };
             str_attr(&dataset, "unit", unit(field))?;
+        }
+        if let Some(b) = &frame.bodies {
+            let named = |d: hdf5::Dataset, u: &str| str_attr(&d, "unit", u);
+            let new1 = |name: &str, data: &[u64]| -> hdf5::Result<hdf5::Dataset> {
+                group.new_dataset_builder().with_data(data).create(name)
+            };
+            named(new1("body", b.member_body)?, "")?;
+            named(new1("body_id", b.id)?, "")?;
+            named(vec3_named(&group, "body_position", b.position)?, "m")?;
+            let flat: Vec<f64> = b.quaternion.iter().flatten().copied().collect();
+            let q = group
+                .new_dataset::<f64>()
+                .shape([b.quaternion.len(), 4])
+                .create("body_quaternion")?;
+            q.write_raw(flat.as_slice())?;
+            named(q, "")?;
+            named(vec3_named(&group, "body_velocity", b.velocity)?, "m/s")?;
+            named(vec3_named(&group, "body_omega", b.omega)?, "rad/s")?;
+            let t = group
+                .new_dataset_builder()
+                .with_data(b.template)
+                .create("body_template")?;
+            named(t, "")?;
+            let sc = group
+                .new_dataset_builder()
+                .with_data(b.scale)
+                .create("body_scale")?;
+            named(sc, "")?;
         }
         Ok(())
     }
@@ -383,11 +444,15 @@ fn write_1d<T: hdf5::H5Type>(
 }
 
 fn write_vec3(group: &hdf5::Group, field: DumpField, data: &[Vec3]) -> hdf5::Result<hdf5::Dataset> {
+    vec3_named(group, field.name(), data)
+}
+
+fn vec3_named(group: &hdf5::Group, name: &str, data: &[Vec3]) -> hdf5::Result<hdf5::Dataset> {
     let flat: Vec<f64> = data.iter().flat_map(|v| [v.x, v.y, v.z]).collect();
     let dataset = group
         .new_dataset::<f64>()
         .shape([data.len(), 3])
-        .create(field.name())?;
+        .create(name)?;
     dataset.write_raw(flat.as_slice())?;
     Ok(dataset)
 }

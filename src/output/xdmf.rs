@@ -16,6 +16,8 @@ pub struct FrameEntry {
     pub group: String,
     pub time: f64,
     pub count: usize,
+    /// The frame has member spheres of clumps (then their `body` id is an attribute too).
+    pub bodies: bool,
 }
 
 /// How a field is described to XDMF: (number type, precision in bytes, components).
@@ -86,6 +88,15 @@ pub fn render(h5_name: &str, fields: &[DumpField], frames: &[FrameEntry]) -> Str
             );
             data_item(&mut out, &h5_name, group, field, n);
             out.push_str("        </Attribute>\n");
+        }
+        if frame.bodies {
+            // The grid's points are the member spheres; `body` groups them into clumps.
+            let _ = writeln!(
+                out,
+                "        <Attribute Name=\"body\" AttributeType=\"Scalar\" Center=\"Node\">\n          \
+                 <DataItem Dimensions=\"{n}\" NumberType=\"UInt\" Precision=\"8\" Format=\"HDF\">{h5_name}:/frames/{group}/body</DataItem>\n        \
+                 </Attribute>"
+            );
         }
         out.push_str("      </Grid>\n");
     }
