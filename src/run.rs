@@ -282,7 +282,7 @@ impl<'a> Driver<'a> {
             p.observe(&self.eng, self.scene);
         }
         // Body columns are gathered at most once per output time, clump scenes only.
-        let mut cols: Option<(Vec<u64>, Vec<[f64; 4]>, Vec<f64>)> = None;
+        let mut cols: Option<BodyColumns> = None;
         for (dump, sched) in &mut self.dumps {
             if sched.due(t, dt) || force {
                 let st = &self.eng.state;
@@ -409,6 +409,9 @@ fn plot_series(measures: &IndexMap<String, MeasureSummary>, dir: &Path) {
         }
     }
 }
+
+/// Per dump time: each member's body id, the quaternions (w, x, y, z), the scales.
+type BodyColumns = (Vec<u64>, Vec<[f64; 4]>, Vec<f64>);
 
 fn timings(c: &crate::engine::Counters) -> IndexMap<String, f64> {
     [

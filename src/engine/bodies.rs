@@ -306,9 +306,15 @@ impl Bodies {
             .with_min_len(min_len(first.len() - 1))
             .for_each(|(b, (f, t))| {
                 let (mut fs, mut ts) = (Vec3::zeros(), Vec3::zeros());
-                for i in first[b] as usize..first[b + 1] as usize {
-                    fs += st.f[i];
-                    ts += off[i].cross(&(st.f[i] - st.mass[i] * g)) + st.torque[i];
+                let members = first[b] as usize..first[b + 1] as usize;
+                let (f_m, t_m) = (&st.f[members.clone()], &st.torque[members.clone()]);
+                for ((f, t), (o, m)) in f_m
+                    .iter()
+                    .zip(t_m)
+                    .zip(off[members.clone()].iter().zip(&st.mass[members]))
+                {
+                    fs += f;
+                    ts += o.cross(&(f - *m * g)) + t;
                 }
                 *f = fs;
                 *t = ts;

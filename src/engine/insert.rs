@@ -1,8 +1,9 @@
 //! Insertion: random sequential placement of a template mix in a region, without overlap
-//! with each other or with existing particles (hashed grid, no O(N^2)). Clumps are placed
-//! by their member spheres, each wholly inside the region, with a uniformly random
-//! orientation.
+//! with each other or with existing particles (hashed grid, no O(N^2)), across periodic
+//! boundaries too. Clumps are placed by their member spheres, each wholly inside the
+//! region, with a uniformly random orientation.
 
+use super::periodic::Periodic;
 use crate::math::{Quat, Real, Vec3};
 use crate::scene::{Amount, Region, Scene, TemplateId};
 use rand::{RngExt, SeedableRng};
@@ -199,19 +200,45 @@ pub fn place_oriented(
     for (&x, &r) in existing_x.iter().zip(existing_r) {
         grid.entry(key(x)).or_default().push((x, r));
     }
+    // Along periodic axes centres are wrapped into the domain, and a candidate within
+    // `cell` of a boundary is also checked as its image beyond the opposite one.
+    let per = Periodic::new(scene);
+    let images = |x: Vec3| {
+        let mut out = [x; 8];
+        let mut n = 1;
+        for a in (0..3).filter(|&a| per.axes[a]) {
+            let s = if x[a] < per.lo[a] + cell {
+                per.len[a]
+            } else if x[a] >= per.hi[a] - cell {
+                -per.len[a]
+            } else {
+                continue;
+            };
+            for k in 0..n {
+                out[n + k] = out[k];
+                out[n + k][a] += s;
+            }
+            n *= 2;
+        }
+        (out, n)
+    };
+    // Whether a sphere (wrapped centre `x`) overlaps none in the grid, images included.
     let free = |grid: &HashMap<[i64; 3], Vec<(Vec3, Real)>>, x: Vec3, r: Real| {
-        let k = key(x);
-        for dz in -1..=1 {
-            for dy in -1..=1 {
-                for dx in -1..=1 {
-                    let Some(cell) = grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) else {
-                        continue;
-                    };
-                    if cell
-                        .iter()
-                        .any(|&(y, ry)| (x - y).norm_squared() < (r + ry) * (r + ry))
-                    {
-                        return false;
+        let (xs, nx) = images(x);
+        for &x in &xs[..nx] {
+            let k = key(x);
+            for dz in -1..=1 {
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        let Some(cell) = grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) else {
+                            continue;
+                        };
+                        if cell
+                            .iter()
+                            .any(|&(y, ry)| (x - y).norm_squared() < (r + ry) * (r + ry))
+                        {
+                            return false;
+                        }
                     }
                 }
             }
@@ -230,10 +257,11 @@ pub fn place_oriented(
                 .fold(Real::INFINITY, Real::min)
         });
         for _ in 0..ATTEMPTS {
-            let Some(x) = sample(&ins.region, r, &mut rng) else {
+            let Some(mut x) = sample(&ins.region, r, &mut rng) else {
                 break 'particles;
             };
             let Some(c) = clump else {
+                per.wrap(&mut x);
                 if free(&grid, x, r) {
                     grid.entry(key(x)).or_default().push((x, r));
                     placed.push((t, x, Quat::identity()));
@@ -247,10 +275,13 @@ pub fn place_oriented(
             };
             spheres.clear();
             spheres.extend(c.members.iter().map(|m| (x + q * m.pos, m.radius)));
-            if spheres
-                .iter()
-                .all(|&(y, ry)| inside(&ins.region, y, ry) && free(&grid, y, ry))
-            {
+            if !spheres.iter().all(|&(y, ry)| inside(&ins.region, y, ry)) {
+                continue;
+            }
+            for s in spheres.iter_mut() {
+                per.wrap(&mut s.0);
+            }
+            if spheres.iter().all(|&(y, ry)| free(&grid, y, ry)) {
                 for &(y, ry) in &spheres {
                     grid.entry(key(y)).or_default().push((y, ry));
                 }

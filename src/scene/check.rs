@@ -202,6 +202,17 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
                 }
             ),
             WallShape::Box(b) => format!("box {} .. {}", v3(&b.lo), v3(&b.hi)),
+            WallShape::Mesh { mesh, file } => {
+                let r = super::stl::check(mesh);
+                let bbox = r.bbox.map_or("empty".into(), |b| {
+                    format!("{} .. {}", v3(&b.lo), v3(&b.hi))
+                });
+                let closed = if r.is_closed() { "closed" } else { "open" };
+                format!(
+                    "mesh {file}: {} triangles, {closed}, bounds {bbox}",
+                    r.triangles
+                )
+            }
         };
         let _ = writeln!(
             o,
@@ -347,6 +358,7 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
         let _ = writeln!(o, "  measure {} {:?}, {when}", m.name, m.kind);
     }
     let _ = writeln!(o, "\nplan");
+    let mut spheres = n;
     if plan.clumps {
         let members: usize = (0..scene.inserts.len())
             .map(|i| {
@@ -364,6 +376,7 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
                 m * counts[i] / expected.max(1)
             })
             .sum();
+        spheres = members;
         let _ = writeln!(
             o,
             "  particles: clumps: on, {n} bodies, {members} member spheres"
@@ -380,7 +393,7 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
     let _ = writeln!(
         o,
         "  memory estimate: {:.1} MiB (about {} bytes per sphere)",
-        (n * BYTES_PER_PARTICLE) as f64 / (1024.0 * 1024.0),
+        (spheres * BYTES_PER_PARTICLE) as f64 / (1024.0 * 1024.0),
         BYTES_PER_PARTICLE
     );
     o
