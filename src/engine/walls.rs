@@ -425,6 +425,7 @@ mod tests {
         let plan = Plan {
             rolling: false,
             tangential: true,
+            clumps: false,
             n_types: 1,
             pair: vec![None],
             n_walls: 1,

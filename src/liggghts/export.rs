@@ -110,6 +110,13 @@ pub fn export(scene: &Scene, out: &Path) -> Result<ExportReport, ExportError> {
     let plan = Plan::from_scene(scene);
     let types = Types::new(scene);
     let mut warnings = Vec::new();
+    if scene.has_clumps() {
+        warnings.push(
+            "clump templates are exported as single spheres of their bounding radius (no \
+             LIGGGHTS multisphere mapping yet); the LIGGGHTS run is not comparable"
+                .to_string(),
+        );
+    }
 
     let particles = initial_particles(scene, &mut warnings)?;
     let data_path = out.join(DATA);
@@ -515,6 +522,11 @@ fn wall_section(
                     prim(s, &format!("_{ax}hi"), format!("{ax}plane {:e}", bx.hi[a]));
                 }
             }
+            // Mesh walls arrived with the `walls` branch after the export was written.
+            WallShape::Mesh { ref file, .. } => warnings.push(format!(
+                "wall {name}: mesh walls are not exported yet (STL `{file}`); the LIGGGHTS \
+                 script has no wall for it"
+            )),
         }
     }
     let g = scene.gravity;
