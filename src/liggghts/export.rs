@@ -522,11 +522,6 @@ fn wall_section(
                     prim(s, &format!("_{ax}hi"), format!("{ax}plane {:e}", bx.hi[a]));
                 }
             }
-            // Mesh walls arrived with the `walls` branch after the export was written.
-            WallShape::Mesh { ref file, .. } => warnings.push(format!(
-                "wall {name}: mesh walls are not exported yet (STL `{file}`); the LIGGGHTS \
-                 script has no wall for it"
-            )),
         }
     }
     let g = scene.gravity;

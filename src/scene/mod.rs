@@ -312,11 +312,15 @@ impl Scene {
         self.templates.values().any(|t| t.clump.is_some())
     }
 
-    /// Largest template radius (a clump's bounding radius), m.
+    /// Largest contact sphere radius (a sphere template, or a clump's member sphere), m:
+    /// contacts are detected sphere to sphere, so this sizes the neighbour cells.
     pub fn max_radius(&self) -> Real {
         self.templates
             .values()
-            .map(|t| t.radius)
+            .map(|t| match &t.clump {
+                Some(c) => c.members.iter().map(|m| m.radius).fold(0.0, Real::max),
+                None => t.radius,
+            })
             .fold(0.0, Real::max)
     }
 }
