@@ -463,8 +463,9 @@ fn rolling() {
 }
 
 /// Statistics of a settled bed in the box |x|, |y| < 40 mm on z = 0: packing fraction of
-/// the slab 2 d above the floor to 2 d below the bed top, mean particle-particle contacts
-/// per particle, bed height (mean top z + r of the highest 5 %).
+/// the slab 2 d above the floor to 2 d below the bed top (each sphere's exact volume inside
+/// the slab, which is far less noisy than counting whole spheres by their centres), mean
+/// particle-particle contacts per particle, bed height (mean top z + r of the highest 5 %).
 fn bed_stats(f: &Frame) -> (Real, Real, Real) {
     let n = f.id.len();
     let mut tops: Vec<Real> = (0..n).map(|k| f.x[k].z + f.radius[k]).collect();
@@ -473,9 +474,16 @@ fn bed_stats(f: &Frame) -> (Real, Real, Real) {
     let height = tops[..top].iter().sum::<Real>() / top as Real;
     let d = 2.0 * f.radius[0];
     let (lo, hi) = (2.0 * d, height - 2.0 * d);
+    // Volume of a sphere of radius r below a plane at height h above its bottom.
+    let below = |h: Real, r: Real| {
+        let h = h.clamp(0.0, 2.0 * r);
+        std::f64::consts::PI * h * h * (3.0 * r - h) / 3.0
+    };
     let vol: Real = (0..n)
-        .filter(|&k| f.x[k].z >= lo && f.x[k].z < hi)
-        .map(|k| 4.0 / 3.0 * std::f64::consts::PI * f.radius[k].powi(3))
+        .map(|k| {
+            let (bottom, r) = (f.x[k].z - f.radius[k], f.radius[k]);
+            below(hi - bottom, r) - below(lo - bottom, r)
+        })
         .sum();
     let phi = vol / (0.08 * 0.08 * (hi - lo));
     let mut contacts = 0usize;

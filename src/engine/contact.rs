@@ -56,15 +56,10 @@ pub fn law<const TANG: bool, const ROLL: bool>(
     let fn_abs = fn_s.abs();
     let mut ft = Vec3::zeros();
     if TANG {
-        // Rotate the history into the current tangent plane, keeping its magnitude (as
-        // LIGGGHTS's tangential history does), then accumulate the tangential slip.
-        let h = *hist;
-        let mut xi = h - h.dot(&n) * n;
-        let (old2, new2) = (h.norm_squared(), xi.norm_squared());
-        if new2 > 0.0 {
-            xi *= (old2 / new2).sqrt();
-        }
-        xi += (v_rel - vn * n) * hist_dt;
+        // Accumulate the tangential slip, then project the spring onto the current tangent
+        // plane, as LIGGGHTS's `tangential history` does (validation/README.md).
+        let mut xi = *hist + (v_rel - vn * n) * hist_dt;
+        xi -= xi.dot(&n) * n;
         ft = -p.kt * xi;
         let cap = p.mu * fn_abs;
         let ft2 = ft.norm_squared();

@@ -741,7 +741,7 @@ pub fn plan_of(scene: &Scene) -> Plan {
     notes.push(if clumps {
         "clumps: on, rigid multi-sphere bodies (contacts between member spheres of different bodies)".to_string()
     } else {
-        "clumps: off, sphere-only kernel".to_string()
+        "clumps: off, sphere-only kernel (no body indirection)".to_string()
     });
     Plan {
         rolling,

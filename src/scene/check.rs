@@ -395,12 +395,12 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
         spheres = members;
         let _ = writeln!(
             o,
-            "  particles: clumps: on, {n} bodies, {members} member spheres"
+            "  particles: {n} bodies, {members} member spheres"
         );
     } else {
         let _ = writeln!(
             o,
-            "  particles: {n} spheres (clumps: off, sphere-only kernel, no body indirection)"
+            "  particles: {n} spheres"
         );
     }
     for note in &plan.notes {
