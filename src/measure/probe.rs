@@ -170,12 +170,16 @@ impl Probe {
         } else {
             Vec3::z()
         };
-        // Height along `up` of a plane wall's point, now.
-        let plane_height = |w: usize| match &scene.walls[w].shape {
-            WallShape::Plane { point, .. } => {
-                pose(&scene.walls[w].motions, t).apply(*point).dot(&up)
-            }
-            _ => unreachable!("the scene builder only admits plane walls here"),
+        // Height along `up` of a plane wall's point (a mesh's vertex centroid), now.
+        let plane_height = |w: usize| {
+            let point = match &scene.walls[w].shape {
+                WallShape::Plane { point, .. } => *point,
+                WallShape::Mesh { mesh, .. } => {
+                    mesh.vertices.iter().sum::<Vec3>() / mesh.vertices.len().max(1) as Real
+                }
+                _ => unreachable!("the scene builder only admits plane and mesh walls here"),
+            };
+            pose(&scene.walls[w].motions, t).apply(point).dot(&up)
         };
         match self.kind.clone() {
             MeasureKind::Kinetic => self.record(0, t, Ok(eng.kinetic_energy())),

@@ -229,8 +229,9 @@ pub enum MeasureKind {
     /// "Top" and "Bottom" bed heights above the plane wall `plate` (at its current
     /// position), m; see `measure::bed_height`.
     Bed { plate: usize, count: usize },
-    /// Mass fraction above the plane wall `screen` (at its current position), relative to
-    /// the mass present at the first sample.
+    /// Mass fraction above the plane or mesh wall `screen` (at its current position; a
+    /// mesh's plane passes through its vertices' centroid), relative to the mass present at
+    /// the first sample.
     Retained { screen: usize },
 }
 

@@ -184,9 +184,9 @@ pub static COMMANDS: &[CommandSpec] = &[
     CommandSpec {
         name: "measure",
         summary: "a measured quantity, sampled on a schedule into summary.json",
-        syntax: "measure NAME kinetic|overlap|contacts|rebound [every DT] [from T]\nmeasure NAME repose [center X Y Z] [sectors N] [fit F0 F1] [every DT] [from T]\nmeasure NAME drum wall CYLINDER [margin M] [every DT] [from T]\nmeasure NAME bed plate PLANE [count N] [every DT] [from T]\nmeasure NAME retained screen PLANE [every DT] [from T]",
+        syntax: "measure NAME kinetic|overlap|contacts|rebound [every DT] [from T]\nmeasure NAME repose [center X Y Z] [sectors N] [fit F0 F1] [every DT] [from T]\nmeasure NAME drum wall CYLINDER [margin M] [every DT] [from T]\nmeasure NAME bed plate PLANE [count N] [every DT] [from T]\nmeasure NAME retained screen PLANE|MESH [every DT] [from T]",
         example: "measure e rebound\nmeasure pile repose center 0 0 0\nmeasure angle drum wall drum from 1 s every 0.1 s\nmeasure height bed plate plate from 1 s every 1 ms\nmeasure sieve retained screen screen every 10 ms",
-        defaults: "every 1 ms, from 0; repose without `every`: once, at the end of the run.\nAlways measured as well: kinetic_energy, max_overlap_ratio, contacts.\nrebound: normal velocity after / before the first wall impact of particle 0 (watched every step).\nrepose: surface particles in `sectors` (8) angular sectors around the vertical axis through `center` (its height is the base); a line fit of surface height against radius between `fit` (0.2 0.8) of the pile radius; value = mean over sectors, std = spread over sectors.\ndrum: line fit of the free surface (highest particle per bin of one radius, bins with 3 or more particles, leaving out points closer than `margin` (0) to the wall) in the cylinder's cross-section; value = mean over samples, std = their spread.\nbed: NAME_top = mean top (z + r) of the `count` (5) highest particles above the plate, NAME_bottom = mean gap under the `count` lowest; means over samples.\nretained: mass fraction with centres above the plane, relative to the mass at the first sample.\nA PNG plot of each series with two or more samples is written to the output folder.",
+        defaults: "every 1 ms, from 0; repose without `every`: once, at the end of the run.\nAlways measured as well: kinetic_energy, max_overlap_ratio, contacts.\nrebound: normal velocity after / before the first wall impact of particle 0 (watched every step).\nrepose: surface particles in `sectors` (8) angular sectors around the vertical axis through `center` (its height is the base); a line fit of surface height against radius between `fit` (0.2 0.8) of the pile radius; value = mean over sectors, std = spread over sectors.\ndrum: line fit of the free surface (highest particle per bin of one radius, bins with 3 or more particles, leaving out points closer than `margin` (0) to the wall) in the cylinder's cross-section; value = mean over samples, std = their spread.\nbed: NAME_top = mean top (z + r) of the `count` (5) highest particles above the plate, NAME_bottom = mean gap under the `count` lowest; means over samples.\nretained: mass fraction with centres above the plane (a mesh or screen: the plane through its vertices' centroid, e.g. a screen's wire mid-plane), relative to the mass at the first sample.\nA PNG plot of each series with two or more samples is written to the output folder.",
         build: build_measure,
     },
     CommandSpec {
@@ -1417,7 +1417,8 @@ fn build_measure(b: &mut Builder, c: &Command) {
             MeasureKind::Bed { plate: w, count }
         }
         (_, Some((w, n))) => {
-            if !b.wall_is(w, |s| matches!(s, WallShape::Plane { .. }), &n, "a plane") {
+            let flat = |s: &WallShape| matches!(s, WallShape::Plane { .. } | WallShape::Mesh { .. });
+            if !b.wall_is(w, flat, &n, "a plane, mesh or screen") {
                 return;
             }
             MeasureKind::Retained { screen: w }
