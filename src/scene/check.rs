@@ -393,15 +393,9 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
             })
             .sum();
         spheres = members;
-        let _ = writeln!(
-            o,
-            "  particles: {n} bodies, {members} member spheres"
-        );
+        let _ = writeln!(o, "  particles: {n} bodies, {members} member spheres");
     } else {
-        let _ = writeln!(
-            o,
-            "  particles: {n} spheres"
-        );
+        let _ = writeln!(o, "  particles: {n} spheres");
     }
     for note in &plan.notes {
         let _ = writeln!(o, "  {note}");

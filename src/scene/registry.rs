@@ -1417,7 +1417,8 @@ fn build_measure(b: &mut Builder, c: &Command) {
             MeasureKind::Bed { plate: w, count }
         }
         (_, Some((w, n))) => {
-            let flat = |s: &WallShape| matches!(s, WallShape::Plane { .. } | WallShape::Mesh { .. });
+            let flat =
+                |s: &WallShape| matches!(s, WallShape::Plane { .. } | WallShape::Mesh { .. });
             if !b.wall_is(w, flat, &n, "a plane, mesh or screen") {
                 return;
             }
