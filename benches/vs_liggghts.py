@@ -25,8 +25,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DEMDECK = os.path.join(ROOT, "target", "release", "demdeck")
 SCENES = {
     # name: (N, L box side m, HINS top of insertion m, settle time s, steps per timed block)
-    "bed2k": (2000, 0.06, 0.14, 0.24, 3000),
-    "bed20k": (20000, 0.19, 0.14, 0.24, 500),
+    "bed2k": (2000, 0.06, 0.14, 0.4, 3000),
+    "bed20k": (20000, 0.19, 0.14, 0.4, 500),
 }
 LOOP = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
 
@@ -59,8 +59,8 @@ def main():
         sys.exit("liggghts not found: bash tools/setup.sh")
     machine = f"{os.cpu_count()} cores, {subprocess.run(['uname', '-m'], capture_output=True, text=True).stdout.strip()}"
     print(f"# demdeck vs LIGGGHTS 3.8.0, {machine}; medians of timed blocks x {a.reps} repetitions\n")
-    print("| scene | threads/ranks | LIGGGHTS p-steps/s | demdeck p-steps/s | ratio | steps timed | demdeck stages (neighbor/pair/walls/integrate) | peak memory demdeck / LIGGGHTS per particle |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| scene | threads/ranks | LIGGGHTS p-steps/s | demdeck p-steps/s | ratio | steps timed | contacts per particle LIGGGHTS / demdeck | demdeck stages (neighbor/pair/walls/integrate) | peak memory demdeck / LIGGGHTS per particle |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for scene in a.scenes.split(","):
         n, box, hins, tset, nt = SCENES[scene]
         work = tempfile.mkdtemp(prefix=f"demdeck-bench-{scene}-")
@@ -71,23 +71,27 @@ def main():
                             "-var", "DTS", "5e-6", "-var", "NSET", str(nset), "-var", "TAG", scene]), work)
         sets = ["--set", f"N={n}", "--set", f"L={box}", "--set", f"HINS={hins}", "--set", f"TSET={tset}", "--set", f"NT={nt}"]
         for t in threads:
-            lg, dd, lrss, drss, stages = [], [], 0, 0, None
+            lg, dd, lrss, drss, stages, lcn, dcn = [], [], 0, 0, None, float("nan"), float("nan")
             for _ in range(a.reps):
                 out, rss = run(liggghts_cmd(t, ["-in", "in.bench", "-var", "TAG", scene, "-var", "NT", str(nt)]), work)
                 blocks = [(float(m[0]), int(m[2]), int(m[3])) for m in LOOP.findall(out)][1:]  # first: warm-up
                 lg += [atoms * steps / sec for sec, steps, atoms in blocks]
                 lrss = max(lrss, rss)
+                thermo = [l.split() for l in out.splitlines() if re.match(r"^\s*\d+\s+\d+\s+\S+\s+\S+\s+\S+\s*$", l)]
+                lcn = float(thermo[-1][3]) if thermo else float("nan")
                 odir = os.path.join(work, f"dd{t}")
                 _, rss = run([DEMDECK, "run", os.path.join(ROOT, "decks", "bench", "bed.deck"), "--quiet",
                               "--threads", str(t), "--out", odir] + sets, ROOT)
                 s = json.load(open(os.path.join(odir, "summary.json")))
                 timed = [st for st in s["stages"] if st["kind"] == "run"][2:]  # settle, warm-up
                 dd += [s["particles"] * st["steps"] / st["wall_s"] for st in timed]
+                # demdeck counts each contact once, walls included: per particle, both ends.
+                dcn = 2 * s["measures"]["contacts"]["value"] / s["particles"]
                 drss = max(drss, rss)
                 tot = sum(s["timings_s"].values())
                 stages = "/".join(f"{100 * v / tot:.0f}%" for v in s["timings_s"].values())
             lm, dm = statistics.median(lg), statistics.median(dd)
-            print(f"| {scene} ({n}) | {t} | {lm / 1e6:.2f} M | {dm / 1e6:.2f} M | {dm / lm:.2f}x | 3 x {nt} | {stages} | "
+            print(f"| {scene} ({n}) | {t} | {lm / 1e6:.2f} M | {dm / 1e6:.2f} M | {dm / lm:.2f}x | 3 x {nt} | {lcn:.2f} / {dcn:.2f} | {stages} | "
                   f"{drss * 1024 / n:.0f} B / {lrss * 1024 / n:.0f} B |")
         shutil.rmtree(work, ignore_errors=True)
 

@@ -21,7 +21,7 @@ fn tmp(name: &str) -> PathBuf {
 
 /// Start the settle deck with dumps every 5 ms and wait until `frames` frames are written.
 fn start_settle(out: &Path, frames: usize) -> std::process::Child {
-    let child = demdeck()
+    let mut child = demdeck()
         .args(["run", "decks/settle.deck", "--quiet", "--set", "tmax=5"])
         .arg("--out")
         .arg(out)
@@ -41,6 +41,8 @@ fn start_settle(out: &Path, frames: usize) -> std::process::Child {
         }
         std::thread::sleep(Duration::from_millis(50));
     }
+    let _ = child.kill();
+    let _ = child.wait();
     panic!("the run wrote fewer than {frames} frames in 120 s");
 }
 
