@@ -419,3 +419,69 @@ fn vibrating_screen_gives_bit_identical_trajectories_with_one_and_two_threads() 
     assert!(p2 > 0);
     assert!(same, "trajectories differ between 1 and 2 threads");
 }
+
+/// The same closed box as a primitive and as a 12-triangle STL mesh.
+fn boxes() -> [WallShape; 2] {
+    let (lo, hi) = (vec3(-0.02, -0.02, 0.0), vec3(0.02, 0.02, 0.06));
+    [
+        WallShape::Box(demdeck::scene::Aabb { lo, hi }),
+        mesh(stl::cuboid(lo, hi)),
+    ]
+}
+
+/// 300 spheres poured into the box and settled for 0.3 s: mean height of the centres and
+/// contact count at the end.
+fn settled_bed(shape: WallShape) -> (Real, usize) {
+    use demdeck::scene::{Aabb, Amount, Region};
+    let mut b = SceneBuilder::new();
+    let pom = b.material("pom", POM_DENSITY);
+    let steel = b.material("steel", 7850.0);
+    b.contact(pom, pom, law(KN, 0.8, 0.3, 0.0));
+    b.contact(pom, steel, law(KN, 0.8, 0.3, 0.0));
+    let t = b.sphere("s", 2.5e-3, pom);
+    b.wall("box", shape, steel);
+    b.gravity(vec3(0.0, 0.0, -G));
+    let region = Region::Box(Aabb {
+        lo: vec3(-0.019, -0.019, 0.002),
+        hi: vec3(0.019, 0.019, 0.058),
+    });
+    b.insert(region, vec![(t, 1.0)], Amount::Count(300), Vec3::zeros());
+    let (scene, plan) = b.build(1.0 / 20.0);
+    let mut e = Engine::new(&scene, &plan);
+    e.insert(0).unwrap();
+    while e.time() < 0.3 {
+        e.step().unwrap();
+    }
+    let z = e.state.x.iter().map(|x| x.z).sum::<Real>() / e.state.x.len() as Real;
+    (z, e.contact_count())
+}
+
+#[test]
+fn stl_box_and_primitive_box_give_the_same_rebound_and_the_same_settled_bed() {
+    let [prim, stl_box] = boxes();
+    let (e_prim, _) = rebound(prim.clone(), 0.003, 0.007);
+    let (e_mesh, most) = rebound(stl_box.clone(), 0.003, 0.007);
+    println!("rebound on the floor: primitive box {e_prim:.6}, STL box {e_mesh:.6}");
+    assert!(
+        rel(e_mesh, e_prim) < 5e-3,
+        "STL box rebound {e_mesh} vs primitive {e_prim}"
+    );
+    assert_eq!(most, 1, "one contact on the floor");
+    let (z_prim, c_prim) = settled_bed(prim);
+    let (z_mesh, c_mesh) = settled_bed(stl_box);
+    println!(
+        "settled bed: mean centre height {:.4} mm vs {:.4} mm, contacts {c_prim} vs {c_mesh}",
+        z_prim * 1e3,
+        z_mesh * 1e3
+    );
+    // The same initial particles and the same contact law: the beds agree until chaos
+    // amplifies round-off; their statistics must agree closely.
+    assert!(
+        rel(z_mesh, z_prim) < 0.01,
+        "mean height: STL {z_mesh} m vs primitive {z_prim} m"
+    );
+    assert!(
+        rel(c_mesh as Real, c_prim as Real) < 0.05,
+        "contacts: STL {c_mesh} vs primitive {c_prim}"
+    );
+}
