@@ -137,9 +137,14 @@ impl Probe {
             let s = &mut self.series[0].1;
             s.max = Some(s.max.unwrap_or(0.0).max(self.peak));
         }
+        // The bulk-test measures report the mean over their samples (the study's averages);
+        // the others, `retained` included (a curve over time), their last sample.
+        let averaged = matches!(
+            self.kind,
+            MeasureKind::Repose { .. } | MeasureKind::Drum { .. } | MeasureKind::Bed { .. }
+        );
         for (_, s) in &mut self.series {
-            // Bulk measures report the mean over their samples (the study's averages).
-            if !instantaneous && self.kind != MeasureKind::Rebound && s.series.len() > 1 {
+            if averaged && s.series.len() > 1 {
                 let st = Stat::from_samples(&s.series);
                 s.value = Some(st.mean);
                 s.std = Some(st.std);
