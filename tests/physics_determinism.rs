@@ -42,11 +42,7 @@ fn pour(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64, usize) {
         vec3(0.3, 0.0, -1.0),
     );
     let (scene, plan) = b.build(1.0 / 20.0);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    pool.install(|| {
+    in_pool(threads, || {
         let mut e = Engine::new(&scene, &plan);
         e.insert(0).unwrap();
         // Random velocities, so that the pour collides everywhere from the start.
@@ -63,14 +59,8 @@ fn pour(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64, usize) {
             e.step().unwrap();
             contacts += e.contact_count();
         }
-        let s = &e.state;
-        (
-            s.x.clone(),
-            s.v.clone(),
-            s.w.clone(),
-            e.counters().parallel_passes,
-            contacts,
-        )
+        let (x, v, w, passes) = trajectory(&e);
+        (x, v, w, passes, contacts)
     })
 }
 

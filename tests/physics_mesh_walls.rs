@@ -379,11 +379,7 @@ fn sieve(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64, usize) {
         start: 0.0,
         stop: Real::INFINITY,
     });
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    pool.install(|| {
+    in_pool(threads, || {
         let mut e = Engine::new(&scene, &plan);
         assert_eq!(e.insert(0), Ok(600));
         // Spheres that touched a wall (the screen or the box) at some step.
@@ -395,14 +391,8 @@ fn sieve(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64, usize) {
             }
         }
         let on_screen = touched.iter().filter(|&&t| t).count();
-        let s = &e.state;
-        (
-            s.x.clone(),
-            s.v.clone(),
-            s.w.clone(),
-            e.counters().parallel_passes,
-            on_screen,
-        )
+        let (x, v, w, passes) = trajectory(&e);
+        (x, v, w, passes, on_screen)
     })
 }
 

@@ -179,11 +179,7 @@ fn periodic_bed(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64) {
     );
     let (mut scene, plan) = b.build(1.0 / 20.0);
     scene.periodic = [true, true, false];
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    pool.install(|| {
+    in_pool(threads, || {
         let mut e = Engine::new(&scene, &plan);
         assert_eq!(e.insert(0), Ok(800));
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
@@ -193,13 +189,7 @@ fn periodic_bed(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64) {
         for _ in 0..3000 {
             e.step().unwrap();
         }
-        let s = &e.state;
-        (
-            s.x.clone(),
-            s.v.clone(),
-            s.w.clone(),
-            e.counters().parallel_passes,
-        )
+        trajectory(&e)
     })
 }
 

@@ -300,23 +300,13 @@ fn tumble(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64) {
         frequency: 50.0,
         phase: WigglePhase::Sin,
     }));
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    pool.install(|| {
+    in_pool(threads, || {
         let mut e = Engine::new(&scene, &plan);
         assert_eq!(e.insert(0), Ok(600));
         for _ in 0..3000 {
             e.step().unwrap();
         }
-        let s = &e.state;
-        (
-            s.x.clone(),
-            s.v.clone(),
-            s.w.clone(),
-            e.counters().parallel_passes,
-        )
+        trajectory(&e)
     })
 }
 

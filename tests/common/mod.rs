@@ -171,3 +171,26 @@ pub fn floor() -> WallShape {
 pub fn rel(measured: Real, expected: Real) -> Real {
     (measured - expected).abs() / expected.abs()
 }
+
+/// What the 1-vs-2-thread determinism tests compare: positions, velocities, spins, and the
+/// number of passes split across threads (to prove the parallel path ran).
+pub type Trajectory = (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64);
+
+pub fn trajectory(e: &demdeck::engine::Engine) -> Trajectory {
+    let s = &e.state;
+    (
+        s.x.clone(),
+        s.v.clone(),
+        s.w.clone(),
+        e.counters().parallel_passes,
+    )
+}
+
+/// Run `f` on a rayon pool of `threads` threads.
+pub fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(f)
+}
