@@ -3,7 +3,7 @@
 
 use super::build::{BYTES_PER_PARTICLE, MAX_STEP_FRACTION, contact_durations};
 use super::plan::Plan;
-use super::{Amount, Region, Scene, Side, Stage, WallShape};
+use super::{Amount, MeasureKind, Region, Scene, Side, Stage, WallShape};
 use crate::deck::diagnostic::{Diagnostic, Diagnostics};
 use crate::deck::source::SourceMap;
 use crate::math::{Real, Vec3};
@@ -371,7 +371,40 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
             Some(e) => format!("every {e} s from {} s", m.from),
             None => "once, at the end".to_string(),
         };
-        let _ = writeln!(o, "  measure {} {:?}, {when}", m.name, m.kind);
+        let wall = |w: &usize| &scene.walls[*w].name;
+        let what = match &m.kind {
+            MeasureKind::Kinetic => "kinetic energy".to_string(),
+            MeasureKind::MaxOverlap => "max overlap / diameter".to_string(),
+            MeasureKind::Contacts => "contact count".to_string(),
+            MeasureKind::Rebound => "rebound ratio of particle 0 (watched every step)".to_string(),
+            MeasureKind::Repose {
+                center,
+                sectors,
+                fit,
+            } => format!(
+                "static angle of repose around {} m, {sectors} sectors, fit {:.2}..{:.2} of the pile radius",
+                v3(center),
+                fit.0,
+                fit.1
+            ),
+            MeasureKind::Drum { wall: w, margin } => {
+                format!(
+                    "dynamic angle of repose in wall {}, wall margin {}",
+                    wall(w),
+                    mm(*margin)
+                )
+            }
+            MeasureKind::Bed { plate, count } => {
+                format!(
+                    "bed Top/Bottom above wall {}, {count} particles averaged",
+                    wall(plate)
+                )
+            }
+            MeasureKind::Retained { screen } => {
+                format!("mass fraction above wall {}", wall(screen))
+            }
+        };
+        let _ = writeln!(o, "  measure {}: {what}, {when}", m.name);
     }
     let _ = writeln!(o, "\nplan");
     let mut spheres = n;
