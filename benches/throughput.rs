@@ -23,15 +23,7 @@ fn env(name: &str, default: usize) -> usize {
 }
 
 fn law(en: Real, mu: Real, muroll: Real) -> PairLaw {
-    PairLaw {
-        kn: 1e5,
-        en,
-        mu,
-        muroll,
-        limit_force: false,
-        rolling_elastic: false,
-        span: Span::default(),
-    }
+    PairLaw::new(1e5, en, mu, muroll, Span::default())
 }
 
 fn bed(n: usize) -> Scene {

@@ -252,7 +252,7 @@ impl<'a> Driver<'a> {
                 if self.eng.kinetic_energy() < threshold {
                     let since = *below_since.get_or_insert(t);
                     if t - since >= hold {
-                        self.progress(stage_start, t_end);
+                        self.progress(stage_start);
                         self.done_before += t - stage_start;
                         return Ok(true);
                     }
@@ -261,7 +261,7 @@ impl<'a> Driver<'a> {
                 }
             }
             if self.eng.steps().is_multiple_of(500) {
-                self.progress(stage_start, t_end);
+                self.progress(stage_start);
             }
         }
         self.done_before += t_end - stage_start;
@@ -323,7 +323,7 @@ impl<'a> Driver<'a> {
         Ok(())
     }
 
-    fn progress(&mut self, stage_start: Real, _t_end: Real) {
+    fn progress(&mut self, stage_start: Real) {
         let t = self.eng.time();
         let done = self.done_before + (t - stage_start);
         let frac = if self.planned > 0.0 {

@@ -17,7 +17,7 @@
 //! the intermediate-axis instability.
 
 use super::periodic::Periodic;
-use super::state::State;
+use super::state::{State, compact};
 use crate::math::{Quat, Real, Vec3};
 use crate::scene::{Aabb, Scene, TemplateId};
 use rayon::prelude::*;
@@ -378,16 +378,6 @@ impl Bodies {
     pub(crate) fn retain(&mut self, keep: &[bool]) {
         let nb = self.len();
         let keep_body: Vec<bool> = (0..nb).map(|b| keep[self.first[b] as usize]).collect();
-        fn compact<T: Copy>(a: &mut Vec<T>, keep: &[bool]) {
-            let mut n = 0;
-            for i in 0..a.len() {
-                if keep[i] {
-                    a[n] = a[i];
-                    n += 1;
-                }
-            }
-            a.truncate(n);
-        }
         compact(&mut self.id, &keep_body);
         compact(&mut self.template, &keep_body);
         compact(&mut self.x, &keep_body);

@@ -83,16 +83,6 @@ impl State {
                 n += 1;
             }
         }
-        fn compact<T: Copy>(a: &mut Vec<T>, keep: &[bool]) {
-            let mut n = 0;
-            for i in 0..a.len() {
-                if keep[i] {
-                    a[n] = a[i];
-                    n += 1;
-                }
-            }
-            a.truncate(n);
-        }
         compact(&mut self.id, keep);
         compact(&mut self.template, keep);
         compact(&mut self.radius, keep);
@@ -106,4 +96,11 @@ impl State {
         compact(&mut self.inv_inertia, keep);
         map
     }
+}
+
+/// Keep the elements `a[i]` with `keep[i]`, in order (`Vec::retain` visits each element
+/// once, in order).
+pub(crate) fn compact<T>(a: &mut Vec<T>, keep: &[bool]) {
+    let mut k = keep.iter();
+    a.retain(|_| *k.next().expect("one keep flag per element"));
 }

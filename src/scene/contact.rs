@@ -26,6 +26,22 @@ pub struct PairLaw {
     pub span: Span,
 }
 
+impl PairLaw {
+    /// The law with the study's defaults for the options (plain dashpot, rolling torque from
+    /// the total normal force).
+    pub fn new(kn: Real, en: Real, mu: Real, muroll: Real, span: Span) -> PairLaw {
+        PairLaw {
+            kn,
+            en,
+            mu,
+            muroll,
+            limit_force: false,
+            rolling_elastic: false,
+            span,
+        }
+    }
+}
+
 /// Per-material-pair laws, with an optional `contact default` for pairs without a line.
 #[derive(Clone, Debug, Default)]
 pub struct ContactTable {
@@ -121,15 +137,7 @@ mod tests {
     use super::*;
 
     fn law(en: Real) -> PairLaw {
-        PairLaw {
-            kn: 1e5,
-            en,
-            mu: 0.0,
-            muroll: 0.0,
-            limit_force: false,
-            rolling_elastic: false,
-            span: Span::default(),
-        }
+        PairLaw::new(1e5, en, 0.0, 0.0, Span::default())
     }
 
     #[test]

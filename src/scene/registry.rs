@@ -325,15 +325,7 @@ fn contact_line(b: &mut Builder, c: &Command) {
             None => return,
         }
     };
-    let mut law = PairLaw {
-        kn: 0.0,
-        en: 0.0,
-        mu: 0.0,
-        muroll: 0.0,
-        limit_force: false,
-        rolling_elastic: false,
-        span: c.span,
-    };
+    let mut law = PairLaw::new(0.0, 0.0, 0.0, 0.0, c.span);
     let mut ok = true;
     while let Some(k) = a.key(&["kn", "en", "mu", "muroll", "limit_force", "rolling_force"]) {
         let v = match k.node.as_str() {

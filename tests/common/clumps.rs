@@ -6,9 +6,8 @@ use demdeck::scene::Scene;
 use demdeck::scene::plan::Plan;
 use std::path::PathBuf;
 
-/// Build the scene of `deck` (written as `name.deck` in a fresh temp folder, with
-/// `extra` files beside it). Panics with the rendered diagnostics if the deck is bad.
-pub fn scene_of(name: &str, deck: &str, extra: &[(&str, &str)]) -> (Scene, Plan) {
+/// Write `deck` as `name.deck` in a fresh temp folder, with `extra` files beside it.
+fn write_deck(name: &str, deck: &str, extra: &[(&str, &str)]) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("demdeck-clump-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     for (f, text) in extra {
@@ -16,6 +15,13 @@ pub fn scene_of(name: &str, deck: &str, extra: &[(&str, &str)]) -> (Scene, Plan)
     }
     let path: PathBuf = dir.join(format!("{name}.deck"));
     std::fs::write(&path, deck).unwrap();
+    path
+}
+
+/// Build the scene of `deck` (written as `name.deck` in a fresh temp folder, with
+/// `extra` files beside it). Panics with the rendered diagnostics if the deck is bad.
+pub fn scene_of(name: &str, deck: &str, extra: &[(&str, &str)]) -> (Scene, Plan) {
+    let path = write_deck(name, deck, extra);
     let (sources, built) = demdeck::scene::load(&path, &[]);
     let built = built.unwrap_or_else(|d| panic!("{}", d.render(&sources, false)));
     let plan = Plan::from_scene(&built.scene);
@@ -24,13 +30,7 @@ pub fn scene_of(name: &str, deck: &str, extra: &[(&str, &str)]) -> (Scene, Plan)
 
 /// The diagnostics of a deck that must fail, rendered.
 pub fn errors_of(name: &str, deck: &str, extra: &[(&str, &str)]) -> String {
-    let dir = std::env::temp_dir().join(format!("demdeck-clump-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    for (f, text) in extra {
-        std::fs::write(dir.join(f), text).unwrap();
-    }
-    let path: PathBuf = dir.join(format!("{name}.deck"));
-    std::fs::write(&path, deck).unwrap();
+    let path = write_deck(name, deck, extra);
     let (sources, built) = demdeck::scene::load(&path, &[]);
     match built {
         Ok(_) => panic!("deck {name} should fail"),

@@ -16,15 +16,7 @@ use std::f64::consts::PI;
 pub const POM_DENSITY: Real = 9.3593e-5 / (4.0 / 3.0 * PI * 2.5e-3 * 2.5e-3 * 2.5e-3);
 
 pub fn law(kn: Real, en: Real, mu: Real, muroll: Real) -> PairLaw {
-    PairLaw {
-        kn,
-        en,
-        mu,
-        muroll,
-        limit_force: false,
-        rolling_elastic: false,
-        span: Span::default(),
-    }
+    PairLaw::new(kn, en, mu, muroll, Span::default())
 }
 
 pub struct SceneBuilder {
