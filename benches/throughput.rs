@@ -157,13 +157,12 @@ fn main() {
         let ms = |a: std::time::Duration, b: std::time::Duration| (a - b).as_secs_f64() * 1e3;
         println!(
             "{threads} thread(s), {steps} steps: {:.3e} particle-steps/s ({:.2} s); neighbour {:.0} ms \
-             ({} builds), pairs {:.0} ms, walls+gravity {:.0} ms, integrate {:.0} ms",
+             ({} builds), forces (pairs, walls, gravity, kick) {:.0} ms, integrate {:.0} ms",
             (n * steps) as f64 / wall,
             wall,
             ms(c.neighbor, before.neighbor),
             c.builds - before.builds,
-            ms(c.pair, before.pair),
-            ms(c.walls, before.walls),
+            ms(c.forces, before.forces),
             ms(c.integrate, before.integrate)
         );
     }

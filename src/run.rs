@@ -424,8 +424,7 @@ type BodyColumns = (Vec<u64>, Vec<[f64; 4]>, Vec<f64>);
 fn timings(c: &crate::engine::Counters) -> IndexMap<String, f64> {
     [
         ("neighbor", c.neighbor),
-        ("pair", c.pair),
-        ("walls", c.walls),
+        ("forces", c.forces),
         ("integrate", c.integrate),
     ]
     .into_iter()

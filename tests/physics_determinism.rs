@@ -7,8 +7,13 @@ use demdeck::math::{Vec3, vec3};
 use demdeck::scene::{Amount, Region, Side, WallShape};
 use rand::{RngExt, SeedableRng};
 
-/// Pour 700 spheres of two sizes into a cylinder with friction and rolling friction.
-fn pour(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64, usize) {
+/// Pour `count` spheres of two sizes into a cylinder with friction and rolling friction
+/// for `steps` steps.
+fn pour(
+    threads: usize,
+    count: usize,
+    steps: usize,
+) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64, usize) {
     let mut b = SceneBuilder::new();
     let pom = b.material("pom", POM_DENSITY);
     let steel = b.material("steel", 7850.0);
@@ -25,20 +30,20 @@ fn pour(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64, usize) {
         side,
     };
     b.wall("floor", floor(), steel);
-    b.wall("tube", cyl(0.03, Side::Inside), steel);
+    b.wall("tube", cyl(0.05, Side::Inside), steel);
     b.gravity(vec3(0.0, 0.0, -9.81));
-    b.domain(vec3(-0.05, -0.05, -0.01), vec3(0.05, 0.05, 0.3));
+    b.domain(vec3(-0.06, -0.06, -0.01), vec3(0.06, 0.06, 0.3));
     let region = Region::Cylinder {
         axis: 2,
         center: Vec3::zeros(),
-        radius: 0.03,
+        radius: 0.05,
         lo: 0.0,
-        hi: 0.14,
+        hi: 0.25,
     };
     b.insert(
         region,
         vec![(d5, 0.5), (d7, 0.5)],
-        Amount::Count(700),
+        Amount::Count(count),
         vec3(0.3, 0.0, -1.0),
     );
     let (scene, plan) = b.build(1.0 / 20.0);
@@ -55,7 +60,7 @@ fn pour(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64, usize) {
             );
         }
         let mut contacts = 0;
-        for _ in 0..5000 {
+        for _ in 0..steps {
             e.step().unwrap();
             contacts += e.contact_count();
         }
@@ -64,17 +69,22 @@ fn pour(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64, usize) {
     })
 }
 
-#[test]
-fn one_and_two_threads_give_bit_identical_trajectories() {
-    let (x1, v1, w1, p1, c1) = pour(1);
-    let (x2, v2, w2, p2, c2) = pour(2);
+/// 1 and 2 threads, bit for bit; the 2-thread run must take the parallel force passes
+/// (two per step) on top of the parallel first half-kick.
+fn same_with_one_and_two_threads(count: usize, steps: usize) {
+    let (x1, v1, w1, p1, c1) = pour(1, count, steps);
+    let (x2, v2, w2, p2, c2) = pour(2, count, steps);
     println!(
         "{} particles, {c1} contact-steps; parallel passes: {p1} (1 thread), {p2} (2 threads)",
         x1.len()
     );
+    assert_eq!(x1.len(), count);
     assert_eq!(p1, 0);
-    assert!(p2 > 1000, "the parallel path must run at 2 threads");
-    assert!(c1 > 20_000, "the pour must collide");
+    assert!(
+        p2 >= 3 * steps as u64,
+        "the parallel force path must run at 2 threads"
+    );
+    assert!(c1 > 10 * steps, "the pour must collide");
     assert_eq!(c1, c2);
     let bits = |a: &[Vec3]| {
         a.iter()
@@ -84,4 +94,15 @@ fn one_and_two_threads_give_bit_identical_trajectories() {
     assert!(bits(&x1) == bits(&x2), "positions differ");
     assert!(bits(&v1) == bits(&v2), "velocities differ");
     assert!(bits(&w1) == bits(&w2), "angular velocities differ");
+}
+
+#[test]
+fn one_and_two_threads_give_bit_identical_trajectories() {
+    same_with_one_and_two_threads(2000, 3000);
+}
+
+/// Above `REORDER_FROM` particles the rows are re-sorted at every neighbour build.
+#[test]
+fn reordered_scenes_are_bit_identical_with_one_and_two_threads() {
+    same_with_one_and_two_threads(demdeck::engine::REORDER_FROM + 500, 600);
 }

@@ -1,13 +1,10 @@
 //! The contact law of paper-notes.md: linear spring-dashpot normal force with the plain
 //! (restitution-exact) dashpot, tangential spring with history and Coulomb cap, constant
 //! directional torque rolling friction. Tangential and rolling parts are compile-time
-//! branches (`TANG`, `ROLL`, and `PER` for minimum images), chosen once per scene.
+//! branches (`TANG`, `ROLL`), chosen once per scene.
 
-use super::periodic::Periodic;
-use super::state::State;
 use crate::math::{Real, Vec3};
 use crate::scene::PairParams;
-use crate::scene::plan::Plan;
 
 /// Force and torques of one particle-particle contact: `f` and `ti` act on i, `-f` and
 /// `tj` on j.
@@ -32,7 +29,7 @@ pub struct LawOut {
 /// velocity `v_rel` of i's contact point against the partner's and relative angular
 /// velocity `w_rel`. `hist` is the contact's tangential displacement xi; it advances by
 /// `v_t * hist_dt` (`hist_dt = 0` re-evaluates forces without advancing it, as LIGGGHTS's
-/// setup does). `i_red` is the reduced moment of inertia for the rolling-torque cap.
+/// setup does). `inv_i_sum` is 1/I_i + 1/I_j (1/I against a wall), for the rolling-torque cap.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn law<const TANG: bool, const ROLL: bool>(
@@ -41,7 +38,7 @@ pub fn law<const TANG: bool, const ROLL: bool>(
     n: Vec3,
     v_rel: Vec3,
     w_rel: Vec3,
-    i_red: Real,
+    inv_i_sum: Real,
     hist: &mut Vec3,
     hist_dt: Real,
     dt: Real,
@@ -83,8 +80,14 @@ pub fn law<const TANG: bool, const ROLL: bool>(
             // Constant directional torque M = mu_roll load w_rel/|w_rel|, capped so that one
             // step cannot reverse w_rel (|dw_rel| = |M| dt / I_red <= |w_rel|): without the
             // cap the torque flips sign every step once rolling has stopped and pumps energy
-            // into spin chatter. As a factor on w_rel: min(mu_roll load / |w_rel|, I_red/dt).
-            let factor = (p.muroll * load / w2.sqrt()).min(i_red / dt);
+            // into spin chatter. As a factor on w_rel: min(mu_roll load / |w_rel|, I_red/dt),
+            // decided by multiplying, so that either way one division remains.
+            let (m, wn) = (p.muroll * load, w2.sqrt());
+            let factor = if m * dt * inv_i_sum <= wn {
+                m / wn
+            } else {
+                1.0 / (dt * inv_i_sum)
+            };
             m_roll = w_rel * -factor;
         }
     }
@@ -95,52 +98,46 @@ pub fn law<const TANG: bool, const ROLL: bool>(
     }
 }
 
-/// Contact of particles `i` and `j`. Returns the overlap and the force, or `None` (and a
-/// cleared history) when they do not touch or their templates have no law. Only positions
-/// and radii are read before the touch test. With `PER` the separation is the minimum image.
+/// What a pair contact reads of one partner besides its position.
+#[derive(Clone, Copy)]
+pub struct Side {
+    pub v: Vec3,
+    pub w: Vec3,
+    pub r: Real,
+    pub inv_inertia: Real,
+}
+
+/// Force of touching particles i and j: `d` is x_i - x_j (the minimum image), `dist2` its
+/// squared length, below (r_i + r_j)^2. Returns the overlap and the force. Callers test
+/// the touch on positions alone, so a slot that does not touch never loads velocities.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub fn pair<const TANG: bool, const ROLL: bool, const PER: bool>(
-    plan: &Plan,
-    s: &State,
-    (i, j): (usize, usize),
+pub fn pair_force<const TANG: bool, const ROLL: bool>(
+    p: &PairParams,
+    d: Vec3,
+    dist2: Real,
+    a: &Side,
+    b: &Side,
     hist: &mut Vec3,
     hist_dt: Real,
     dt: Real,
-    per: &Periodic,
-) -> Option<(Real, PairForce)> {
-    let mut d = s.x[i] - s.x[j];
-    if PER {
-        d = per.image(d);
-    }
-    let dist2 = d.norm_squared();
-    let (ri, rj) = (s.radius[i], s.radius[j]);
-    let rs = ri + rj;
-    // Lists hold only pairs with a law, so the lookup does not fail in practice.
-    let p = match plan.pair(s.template[i], s.template[j]) {
-        Some(p) if dist2 < rs * rs => p,
-        _ => {
-            *hist = Vec3::zeros();
-            return None;
-        }
-    };
+) -> (Real, PairForce) {
     let dist = dist2.sqrt();
     let n = d * (1.0 / dist);
-    let delta = rs - dist;
+    let delta = a.r + b.r - dist;
     // Lever arms from each centre to the contact point, the middle of the overlap
     // (r - delta/2 along the normal), as LIGGGHTS does.
-    let (ci, cj) = (ri - 0.5 * delta, rj - 0.5 * delta);
-    let (wi, wj) = (s.w[i], s.w[j]);
-    let v_rel = s.v[i] - s.v[j] - (ci * wi + cj * wj).cross(&n);
-    let i_red = 1.0 / (s.inv_inertia[i] + s.inv_inertia[j]);
-    let o = law::<TANG, ROLL>(p, delta, n, v_rel, wi - wj, i_red, hist, hist_dt, dt);
+    let (ci, cj) = (a.r - 0.5 * delta, b.r - 0.5 * delta);
+    let v_rel = a.v - b.v - (ci * a.w + cj * b.w).cross(&n);
+    let inv_i_sum = a.inv_inertia + b.inv_inertia;
+    let o = law::<TANG, ROLL>(p, delta, n, v_rel, a.w - b.w, inv_i_sum, hist, hist_dt, dt);
     let nxft = n.cross(&o.ft);
-    Some((
+    (
         delta,
         PairForce {
             f: o.f,
             ti: -ci * nxft + o.m_roll,
             tj: -cj * nxft - o.m_roll,
         },
-    ))
+    )
 }

@@ -10,11 +10,11 @@ pub struct Counters {
     pub neighbor: Duration,
     /// Number of neighbour-list builds.
     pub builds: u64,
-    /// Pair contact kernel and per-particle accumulation.
-    pub pair: Duration,
-    /// Wall contacts and gravity.
-    pub walls: Duration,
-    /// Both halves of the velocity Verlet integration (with the guards folded in).
+    /// The fused force pass: pair contacts, walls, gravity and (spheres) the second half
+    /// kick of velocity Verlet.
+    pub forces: Duration,
+    /// The first half of velocity Verlet (half kick, drift, wrap); for clumps also the
+    /// body reduction and the second half.
     pub integrate: Duration,
     /// Passes that ran split across more than one rayon thread.
     pub parallel_passes: u64,
@@ -22,7 +22,7 @@ pub struct Counters {
 
 impl Counters {
     pub fn total(&self) -> Duration {
-        self.neighbor + self.pair + self.walls + self.integrate
+        self.neighbor + self.forces + self.integrate
     }
 }
 
@@ -31,12 +31,11 @@ impl fmt::Display for Counters {
         let ms = |d: Duration| d.as_secs_f64() * 1e3;
         write!(
             f,
-            "neighbour {:.1} ms ({} builds), pairs {:.1} ms, walls {:.1} ms, integrate {:.1} ms, \
+            "neighbour {:.1} ms ({} builds), forces {:.1} ms, integrate {:.1} ms, \
              parallel passes {}",
             ms(self.neighbor),
             self.builds,
-            ms(self.pair),
-            ms(self.walls),
+            ms(self.forces),
             ms(self.integrate),
             self.parallel_passes
         )

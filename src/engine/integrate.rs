@@ -2,6 +2,7 @@
 //! angular velocity; the second half kick after the forces. Guards and the periodic wrap
 //! are folded in.
 
+use super::guard;
 use super::periodic::Periodic;
 use super::state::State;
 use crate::math::{Real, Vec3};
@@ -55,34 +56,20 @@ pub fn initial(
         .reduce(|| (0.0, 0), |a, b| (a.0.max(b.0), a.1 + b.1))
 }
 
-/// Second half: v += dt/2 f/m; w += dt/2 T/I. Returns the first particle whose position or
-/// velocity is not finite or whose speed exceeds `max_speed`.
-pub fn final_(st: &mut State, dt: Real, max_speed: Real, min_len: usize) -> Option<usize> {
+/// Second half kick of one sphere: v += dt/2 f/m; w += dt/2 T/I. Returns whether its
+/// position or velocity is not finite or its speed exceeds [`guard::MAX_SPEED`].
+#[inline(always)]
+pub fn kick(
+    x: &Vec3,
+    (v, w): (&mut Vec3, &mut Vec3),
+    (f, t): (&Vec3, &Vec3),
+    (inv_mass, inv_inertia): (Real, Real),
+    dt: Real,
+) -> bool {
     let h = 0.5 * dt;
-    let State {
-        x,
-        v,
-        w,
-        f,
-        torque,
-        inv_mass,
-        inv_inertia,
-        ..
-    } = st;
-    let (x, f, torque, inv_mass, inv_inertia) = (&*x, &*f, &*torque, &*inv_mass, &*inv_inertia);
-    let limit2 = max_speed * max_speed;
-    (v.par_iter_mut(), w.par_iter_mut())
-        .into_par_iter()
-        .enumerate()
-        .with_min_len(min_len)
-        .filter_map(|(i, (v, w))| {
-            *v += f[i] * (h * inv_mass[i]);
-            *w += torque[i] * (h * inv_inertia[i]);
-            // `<=` is false for NaN, so a NaN velocity fails too.
-            let ok = x[i].iter().all(|c| c.is_finite())
-                && v.norm_squared() <= limit2
-                && w.norm_squared().is_finite();
-            (!ok).then_some(i)
-        })
-        .min()
+    *v += *f * (h * inv_mass);
+    *w += *t * (h * inv_inertia);
+    // `<=` is false for NaN, so a NaN velocity fails too.
+    const LIMIT2: Real = guard::MAX_SPEED * guard::MAX_SPEED;
+    !(x.iter().all(|c| c.is_finite()) && v.norm_squared() <= LIMIT2 && w.norm_squared().is_finite())
 }

@@ -16,6 +16,7 @@
 pub mod bodies;
 pub mod contact;
 pub mod counters;
+mod forces;
 mod guard;
 pub mod insert;
 mod integrate;
@@ -31,17 +32,16 @@ pub use counters::Counters;
 pub use insert::{InsertShort, place};
 pub use periodic::Periodic;
 pub use state::State;
+pub use step::REORDER_FROM;
 
 use crate::deck::Diagnostic;
 use crate::math::{Real, Vec3};
 use crate::scene::plan::Plan;
 use crate::scene::{Aabb, Scene, TemplateId};
-use contact::PairForce;
+use forces::SlotForce;
 use neighbor::NeighborList;
 use walls::{MESH_SLOTS, MeshSlot, WallGeom};
 
-/// Smallest number of pair slots per rayon task.
-const PAR_PAIRS: usize = 1024;
 /// Smallest number of particles per rayon task.
 const PAR_PARTICLES: usize = 512;
 
@@ -63,7 +63,8 @@ pub struct Engine<'a> {
     /// Wall-history slots per particle (all facets of all walls; at least 1).
     n_facets: usize,
     nl: NeighborList,
-    pair_out: Vec<PairForce>,
+    /// j-side share of each pair slot, for the parallel force passes.
+    slot_forces: Vec<SlotForce>,
     /// Tangential history per particle and wall facet: row i is `i * n_facets ..`.
     wall_hist: Vec<Vec3>,
     /// Some wall is a mesh: `mesh_hist` then holds [`MESH_SLOTS`] slots per particle
@@ -130,7 +131,7 @@ impl<'a> Engine<'a> {
             removal: per.removal_box(),
             n_facets: facet0.max(1),
             nl: NeighborList::default(),
-            pair_out: Vec::new(),
+            slot_forces: Vec::new(),
             wall_hist: Vec::new(),
             wall_touch: Vec::new(),
             x_build: Vec::new(),

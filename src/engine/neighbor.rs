@@ -256,32 +256,32 @@ impl NeighborList {
         grid
     }
 
-    /// Copy each surviving pair's history from the old lists: both are sorted by j per
-    /// particle (removal preserves order), so a merge walk finds the matches.
+    /// The particles in the order of the grid's cells (`order[r]` = particle index).
+    pub fn cell_order(&mut self, x: &[Vec3], r: &[Real], skin: Real, per: &Periodic) -> Vec<u32> {
+        self.bin(x, r, skin, per);
+        self.in_cell.clone()
+    }
+
+    /// Copy each surviving pair's history from the old lists into the new ones (rows sorted
+    /// by j, so a binary search finds the slot). A pair whose order flipped under `remap`
+    /// takes the negated displacement: xi is i's slip relative to j.
     fn carry_history(&self, start: &[u32], pj: &[u32], hist: &mut [Vec3], remap: Option<&[u32]>) {
         let old_n = self.start.len().saturating_sub(1);
         let map = |i: u32| remap.map_or(i, |m| m[i as usize]);
         for io in 0..old_n {
-            let inew = map(io as u32);
-            if inew == u32::MAX {
+            let a = map(io as u32);
+            if a == u32::MAX {
                 continue;
             }
-            let inew = inew as usize;
-            let (mut k, kend) = (start[inew] as usize, start[inew + 1] as usize);
             for ko in self.start[io] as usize..self.start[io + 1] as usize {
-                let h = self.hist[ko];
-                let j = map(self.pj[ko]);
-                if j == u32::MAX || h == Vec3::zeros() {
+                let (h, b) = (self.hist[ko], map(self.pj[ko]));
+                if b == u32::MAX || h == Vec3::zeros() {
                     continue;
                 }
-                while k < kend && pj[k] < j {
-                    k += 1;
-                }
-                if k == kend {
-                    break;
-                }
-                if pj[k] == j {
-                    hist[k] = h;
+                let (lo, hi, h) = if a < b { (a, b, h) } else { (b, a, -h) };
+                let row = start[lo as usize] as usize..start[lo as usize + 1] as usize;
+                if let Ok(k) = pj[row.clone()].binary_search(&hi) {
+                    hist[row.start + k] = h;
                 }
             }
         }
@@ -378,6 +378,40 @@ mod tests {
             .count();
         assert!(across > 10, "only {across} pairs across the boundary");
         assert_eq!(got, expected);
+    }
+
+    #[test]
+    fn history_follows_a_permutation_and_flips_sign_with_the_pair_order() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let n = 1500;
+        let x: Vec<Vec3> = (0..n)
+            .map(|_| Vec3::new(rng.random(), rng.random(), 0.05 * rng.random::<Real>()))
+            .collect();
+        let r = vec![0.01; n];
+        let t = vec![0; n];
+        let skin = 0.002;
+        let mut nl = NeighborList::default();
+        nl.rebuild(&x, &r, &t, &plan(), skin, None, &open(), None);
+        // xi of pair (i, j) tagged as (id_i - id_j, 1, 0): antisymmetric in the pair.
+        for k in 0..nl.n_pairs() {
+            nl.hist[k] = Vec3::new(nl.pi[k] as Real - nl.pj[k] as Real, 1.0, 0.0);
+        }
+        let order = nl.cell_order(&x, &r, skin, &open());
+        let mut new_of = vec![0u32; n];
+        for (new, &old) in order.iter().enumerate() {
+            new_of[old as usize] = new as u32;
+        }
+        let x2: Vec<Vec3> = order.iter().map(|&o| x[o as usize]).collect();
+        nl.rebuild(&x2, &r, &t, &plan(), skin, Some(&new_of), &open(), None);
+        let mut flipped = 0;
+        for k in 0..nl.n_pairs() {
+            let (a, b) = (order[nl.pi[k] as usize], order[nl.pj[k] as usize]);
+            let (lo, hi) = (a.min(b) as Real, a.max(b) as Real);
+            let sign = if a < b { 1.0 } else { -1.0 };
+            flipped += (a > b) as usize;
+            assert_eq!(nl.hist[k], sign * Vec3::new(lo - hi, 1.0, 0.0));
+        }
+        assert!(flipped > 100, "only {flipped} pairs changed order");
     }
 
     #[test]

@@ -20,6 +20,8 @@ pub struct Periodic {
     /// Period per axis (0 on non-periodic axes, so the image shift vanishes there).
     pub len: Vec3,
     inv: Vec3,
+    /// Half period per axis (0 on non-periodic axes).
+    half: Vec3,
 }
 
 impl Periodic {
@@ -38,15 +40,25 @@ impl Periodic {
             hi: d.hi,
             len,
             inv,
+            half: 0.5 * len,
         }
     }
 
-    /// Minimum image of a separation vector.
+    /// Minimum image of a separation vector shorter than 1.5 periods (as between two
+    /// positions inside the period). Compares instead of rounding: `round` is a libm call
+    /// on baseline x86-64 and this runs for every pair slot. On non-periodic axes the
+    /// shift is +-0, which leaves `d` unchanged.
     #[inline(always)]
-    pub fn image(&self, d: Vec3) -> Vec3 {
-        d - self
-            .len
-            .component_mul(&d.component_mul(&self.inv).map(Real::round))
+    pub fn image(&self, mut d: Vec3) -> Vec3 {
+        for a in 0..3 {
+            let (h, l) = (self.half[a], self.len[a]);
+            if d[a] > h {
+                d[a] -= l;
+            } else if d[a] < -h {
+                d[a] += l;
+            }
+        }
+        d
     }
 
     /// Wrap `x` into `[lo, hi)` along the periodic axes; returns the shift applied.

@@ -72,6 +72,21 @@ impl State {
         self.inv_inertia.push(1.0 / inertia);
     }
 
+    /// Reorder the particles: new index r is old index `order[r]`.
+    pub(crate) fn permute(&mut self, order: &[u32]) {
+        permute(&mut self.id, order, 1);
+        permute(&mut self.template, order, 1);
+        permute(&mut self.radius, order, 1);
+        permute(&mut self.x, order, 1);
+        permute(&mut self.v, order, 1);
+        permute(&mut self.w, order, 1);
+        permute(&mut self.f, order, 1);
+        permute(&mut self.torque, order, 1);
+        permute(&mut self.mass, order, 1);
+        permute(&mut self.inv_mass, order, 1);
+        permute(&mut self.inv_inertia, order, 1);
+    }
+
     /// Keep the particles with `keep[i]`, preserving order (so sorted neighbour lists stay
     /// sorted after remapping). Returns the old -> new index map (`u32::MAX` = removed).
     pub(crate) fn retain(&mut self, keep: &[bool]) -> Vec<u32> {
@@ -96,6 +111,13 @@ impl State {
         compact(&mut self.inv_inertia, keep);
         map
     }
+}
+
+/// Rows of `k` elements in the order `order` (new row r is old row `order[r]`).
+pub(crate) fn permute<T: Copy>(a: &mut Vec<T>, order: &[u32], k: usize) {
+    *a = (order.iter())
+        .flat_map(|&o| a[o as usize * k..(o as usize + 1) * k].iter().copied())
+        .collect();
 }
 
 /// Keep the elements `a[i]` with `keep[i]`, in order (`Vec::retain` visits each element

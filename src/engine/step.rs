@@ -1,42 +1,17 @@
 //! One time step in LIGGGHTS's order, and the force passes it runs.
 
-use super::contact::{self, PairForce};
-use super::state::State;
-use super::{Engine, PAR_PAIRS, PAR_PARTICLES, guard, integrate, min_len, walls};
+use super::forces::{self, Arrays, Pass};
+use super::state::permute;
+use super::{Engine, PAR_PARTICLES, guard, integrate, min_len};
 use crate::deck::Diagnostic;
-use crate::math::{Real, Vec3};
+use crate::math::Real;
 use crate::scene::motion;
-use rayon::prelude::*;
 use std::time::Instant;
 
-/// Contacts counted in a pass and the most overlapping one (`at`: pair slot or particle).
-#[derive(Clone, Copy)]
-struct Worst {
-    count: usize,
-    ratio: Real,
-    at: usize,
-}
-
-impl Worst {
-    const NONE: Worst = Worst {
-        count: 0,
-        ratio: 0.0,
-        at: usize::MAX,
-    };
-    /// Associative and commutative (ties go to the lower index), so the result does not
-    /// depend on how rayon splits the work.
-    fn merge(a: Worst, b: Worst) -> Worst {
-        let pick = if b.ratio > a.ratio || (b.ratio == a.ratio && b.at < a.at) {
-            b
-        } else {
-            a
-        };
-        Worst {
-            count: a.count + b.count,
-            ..pick
-        }
-    }
-}
+/// From this many particles, sphere scenes are kept in the grid's cell order (re-sorted at
+/// each neighbour build): beyond the L2 cache, partners far apart in memory cost more than
+/// the sort. Smaller scenes keep the insertion order (rows = insertion order).
+pub const REORDER_FROM: usize = 4096;
 
 impl Engine<'_> {
     /// Advance one time step.
@@ -44,10 +19,11 @@ impl Engine<'_> {
     pub fn step(&mut self) -> Result<(), Diagnostic> {
         // LIGGGHTS's order (Verlet::run with nve/sphere, pair gran, wall/gran, gravity):
         // initial_integrate -> neighbour check/rebuild -> force clear -> pair -> walls ->
-        // gravity -> final_integrate. Like LIGGGHTS's setup(), forces are first evaluated
-        // (without advancing contact history) when particles were added.
+        // gravity -> final_integrate (here fused into the force pass for spheres). Like
+        // LIGGGHTS's setup(), forces are first evaluated (without advancing contact history)
+        // when particles were added.
         if !self.forces_valid {
-            self.forces(0.0, true, self.time(), self.time())?;
+            self.forces(0.0, false, true, self.time(), self.time())?;
             self.forces_valid = true;
         }
         let dt = self.plan.dt;
@@ -73,16 +49,13 @@ impl Engine<'_> {
         } else if self.need_rebuild || disp2 > half_skin * half_skin {
             self.rebuild(None);
         }
-        self.forces(dt, false, self.time() + dt, self.time() + 0.5 * dt)?;
-        let t = Instant::now();
-        let (ml, par) = min_len(self.state.len(), PAR_PARTICLES);
-        self.counters.parallel_passes += par as u64;
-        let bad = if self.plan.clumps {
-            (self.bodies).final_(&mut self.state, dt, guard::MAX_SPEED)
-        } else {
-            integrate::final_(&mut self.state, dt, guard::MAX_SPEED, ml)
-        };
-        self.counters.integrate += t.elapsed();
+        let kick = !self.plan.clumps;
+        let mut bad = self.forces(dt, kick, false, self.time() + dt, self.time() + 0.5 * dt)?;
+        if self.plan.clumps {
+            let t = Instant::now();
+            bad = (self.bodies).final_(&mut self.state, dt, guard::MAX_SPEED);
+            self.counters.integrate += t.elapsed();
+        }
         self.steps += 1;
         match bad {
             Some(i) => Err(guard::blowup(
@@ -133,8 +106,17 @@ impl Engine<'_> {
         self.rebuild(Some(&map));
     }
 
+    /// Rebuild the neighbour lists. `remap` sends the indices of the last build to the
+    /// current ones after a removal (`None`: unchanged, or particles appended). Large sphere
+    /// scenes are first put into cell order (see [`REORDER_FROM`]).
     fn rebuild(&mut self, remap: Option<&[u32]>) {
         let t = Instant::now();
+        let reordered;
+        let mut remap = remap;
+        if !self.plan.clumps && self.state.len() >= REORDER_FROM {
+            reordered = self.reorder(remap);
+            remap = Some(&reordered);
+        }
         let s = &self.state;
         self.nl.rebuild(
             &s.x,
@@ -150,6 +132,31 @@ impl Engine<'_> {
         self.need_rebuild = false;
         self.counters.builds += 1;
         self.counters.neighbor += t.elapsed();
+    }
+
+    /// Put the particles into the order of the neighbour grid's cells, so that partners
+    /// sit close in memory; returns `remap` composed with the permutation. Deterministic
+    /// (a counting sort), so thread counts still agree.
+    fn reorder(&mut self, remap: Option<&[u32]>) -> Vec<u32> {
+        let s = &self.state;
+        let order = self
+            .nl
+            .cell_order(&s.x, &s.radius, self.scene.skin, &self.per);
+        self.state.permute(&order);
+        permute(&mut self.x_build, &order, 1);
+        permute(&mut self.wall_hist, &order, self.n_facets);
+        permute(&mut self.mesh_hist, &order, self.mesh_slots);
+        permute(&mut self.wall_touch, &order, 1);
+        let mut new_of = vec![0u32; order.len()];
+        for (new, &old) in order.iter().enumerate() {
+            new_of[old as usize] = new as u32;
+        }
+        match remap {
+            Some(m) => (m.iter())
+                .map(|&k| if k == u32::MAX { k } else { new_of[k as usize] })
+                .collect(),
+            None => new_of,
+        }
     }
 
     /// Move the walls with motion laws to their place at `time`, with the velocities at
@@ -168,228 +175,76 @@ impl Engine<'_> {
         }
     }
 
-    /// Clear and evaluate all forces: pairs, walls, gravity; then the overlap guard.
+    /// Clear and evaluate all forces: pairs, walls, gravity, then (with `kick`, spheres) the
+    /// second half kick; for clumps the reduction onto the bodies; then the overlap guard.
     /// `hist_dt` is the history advance (0 at setup), `time` the time of the positions
     /// (the walls' place) and for diagnostics, `v_time` the time of the velocities. In
     /// velocity Verlet the forces at t + dt see the half-step velocities v(t + dt/2), so
     /// the walls' velocities are taken at t + dt/2 too: with v_wall(t + dt) a particle
     /// riding a decelerating plate would feel a spurious damping force gamma_n a dt/2.
+    /// Returns the first particle the kick left not finite or too fast.
     fn forces(
         &mut self,
         hist_dt: Real,
+        kick: bool,
         at_setup: bool,
         time: Real,
         v_time: Real,
-    ) -> Result<(), Diagnostic> {
+    ) -> Result<Option<usize>, Diagnostic> {
         if self.need_rebuild {
             self.rebuild(None);
         }
         let t = Instant::now();
-        let pw = match (self.plan.tangential, self.plan.rolling, self.per.any) {
-            (false, false, false) => self.pairs::<false, false, false>(hist_dt),
-            (true, false, false) => self.pairs::<true, false, false>(hist_dt),
-            (false, true, false) => self.pairs::<false, true, false>(hist_dt),
-            (true, true, false) => self.pairs::<true, true, false>(hist_dt),
-            (false, false, true) => self.pairs::<false, false, true>(hist_dt),
-            (true, false, true) => self.pairs::<true, false, true>(hist_dt),
-            (false, true, true) => self.pairs::<false, true, true>(hist_dt),
-            (true, true, true) => self.pairs::<true, true, true>(hist_dt),
-        };
-        self.accumulate();
-        self.counters.pair += t.elapsed();
-        let t = Instant::now();
         if self.any_moving {
             self.move_walls(time, v_time);
         }
-        let ww = match (self.plan.tangential, self.plan.rolling) {
-            (false, false) => self.wall_pass::<false, false>(hist_dt),
-            (true, false) => self.wall_pass::<true, false>(hist_dt),
-            (false, true) => self.wall_pass::<false, true>(hist_dt),
-            (true, true) => self.wall_pass::<true, true>(hist_dt),
+        let pass = Pass {
+            plan: self.plan,
+            per: &self.per,
+            walls: &self.walls,
+            gravity: self.scene.gravity,
+            n_facets: self.n_facets,
+            mesh_slots: self.mesh_slots,
+            has_mesh: self.has_mesh,
+            hist_dt,
+            kick,
         };
-        self.counters.walls += t.elapsed();
+        let arrays = Arrays {
+            state: &mut self.state,
+            nl: &mut self.nl,
+            wall_hist: &mut self.wall_hist,
+            mesh_hist: &mut self.mesh_hist,
+            wall_touch: &mut self.wall_touch,
+            slots: &mut self.slot_forces,
+        };
+        let o = match (self.plan.tangential, self.plan.rolling, self.per.any) {
+            (false, false, false) => forces::run::<false, false, false>(&pass, arrays),
+            (true, false, false) => forces::run::<true, false, false>(&pass, arrays),
+            (false, true, false) => forces::run::<false, true, false>(&pass, arrays),
+            (true, true, false) => forces::run::<true, true, false>(&pass, arrays),
+            (false, false, true) => forces::run::<false, false, true>(&pass, arrays),
+            (true, false, true) => forces::run::<true, false, true>(&pass, arrays),
+            (false, true, true) => forces::run::<false, true, true>(&pass, arrays),
+            (true, true, true) => forces::run::<true, true, true>(&pass, arrays),
+        };
+        self.counters.parallel_passes += 2 * o.parallel as u64;
+        self.counters.forces += t.elapsed();
         if self.plan.clumps {
             let t = Instant::now();
             self.bodies.reduce(&self.state, self.scene.gravity);
             self.counters.integrate += t.elapsed();
         }
+        let (pw, ww) = (o.pairs, o.walls);
         self.contacts = pw.count + ww.count;
         self.max_overlap = pw.ratio.max(ww.ratio);
         if self.max_overlap > guard::MAX_OVERLAP {
-            let i = if pw.ratio >= ww.ratio {
-                self.nl.pi[pw.at] as usize
-            } else {
-                ww.at
-            };
+            let i = if pw.ratio >= ww.ratio { pw.at } else { ww.at };
             return Err(guard::overlap(
                 &self.culprit(i, time),
                 self.plan.dt,
                 at_setup,
             ));
         }
-        Ok(())
-    }
-
-    /// The pair kernel over all list slots, into the per-slot force buffer.
-    fn pairs<const T: bool, const R: bool, const P: bool>(&mut self, hist_dt: Real) -> Worst {
-        let n = self.nl.n_pairs();
-        self.pair_out.resize(n, PairForce::default());
-        let (ml, par) = min_len(n, PAR_PAIRS);
-        self.counters.parallel_passes += par as u64;
-        let (s, plan, per) = (&self.state, self.plan, &self.per);
-        let dt = plan.dt;
-        let (pi, pj) = (&self.nl.pi, &self.nl.pj);
-        (self.nl.hist.par_iter_mut(), self.pair_out.par_iter_mut())
-            .into_par_iter()
-            .enumerate()
-            .with_min_len(ml)
-            .map(|(k, (h, o))| {
-                let (i, j) = (pi[k] as usize, pj[k] as usize);
-                let c = contact::pair::<T, R, P>(plan, s, (i, j), h, hist_dt, dt, per);
-                match c {
-                    None => {
-                        *o = PairForce::default();
-                        Worst::NONE
-                    }
-                    Some((delta, pf)) => {
-                        *o = pf;
-                        let ratio = delta / (2.0 * s.radius[i].min(s.radius[j]));
-                        Worst {
-                            count: 1,
-                            ratio,
-                            at: k,
-                        }
-                    }
-                }
-            })
-            .reduce(|| Worst::NONE, Worst::merge)
-    }
-
-    /// Per particle: its own half-list slots, then the slots where it is the j side, in
-    /// slot order. This fixed order (no atomics) keeps sums bit-identical across threads.
-    fn accumulate(&mut self) {
-        let (ml, par) = min_len(self.state.len(), PAR_PARTICLES);
-        self.counters.parallel_passes += par as u64;
-        let (out, nl) = (&self.pair_out, &self.nl);
-        let State { f, torque, .. } = &mut self.state;
-        (f.par_iter_mut(), torque.par_iter_mut())
-            .into_par_iter()
-            .enumerate()
-            .with_min_len(ml)
-            .for_each(|(i, (f, t))| {
-                let (mut fs, mut ts) = (Vec3::zeros(), Vec3::zeros());
-                for o in &out[nl.start[i] as usize..nl.start[i + 1] as usize] {
-                    fs += o.f;
-                    ts += o.ti;
-                }
-                for &k in &nl.tpair[nl.tstart[i] as usize..nl.tstart[i + 1] as usize] {
-                    let o = &out[k as usize];
-                    fs -= o.f;
-                    ts += o.tj;
-                }
-                *f = fs;
-                *t = ts;
-            });
-    }
-
-    /// Wall contacts of every particle against every wall facet (O(N walls)) and mesh
-    /// (through its grid), then gravity.
-    fn wall_pass<const T: bool, const R: bool>(&mut self, hist_dt: Real) -> Worst {
-        let (ml, par) = min_len(self.state.len(), PAR_PARTICLES);
-        self.counters.parallel_passes += par as u64;
-        let (plan, g, nf) = (self.plan, self.scene.gravity, self.n_facets);
-        let (has_mesh, ms) = (self.has_mesh, self.mesh_slots);
-        let dt = plan.dt;
-        let wall_geoms = &self.walls;
-        let State {
-            x,
-            v,
-            w,
-            f,
-            torque,
-            radius,
-            template,
-            mass,
-            inv_inertia,
-            ..
-        } = &mut self.state;
-        let (x, v, w, radius, template, mass, inv_inertia) =
-            (&*x, &*v, &*w, &*radius, &*template, &*mass, &*inv_inertia);
-        (
-            f.par_iter_mut(),
-            torque.par_iter_mut(),
-            self.wall_hist.par_chunks_mut(nf),
-            self.mesh_hist.par_chunks_mut(ms),
-            self.wall_touch.par_iter_mut(),
-        )
-            .into_par_iter()
-            .enumerate()
-            .with_min_len(ml)
-            .map(|(i, (f, t, row, mesh_row, touch))| {
-                let mut worst = Worst::NONE;
-                let r = radius[i];
-                for (wi, wall) in wall_geoms.iter().enumerate() {
-                    let Some(p) = plan.wall(template[i], wi).filter(|_| !wall.removed) else {
-                        continue;
-                    };
-                    for k in 0..wall.n_facets() {
-                        let h = &mut row[wall.facet0 + k];
-                        let (d, n) = wall.facet(k, x[i]);
-                        if d >= r {
-                            *h = Vec3::zeros();
-                            continue;
-                        }
-                        let body = (x[i], v[i], w[i], r, inv_inertia[i]);
-                        let (fw, tw) =
-                            walls::wall_contact::<T, R>(p, wall, (d, n), body, h, hist_dt, dt);
-                        *f += fw;
-                        *t += tw;
-                        worst = Worst::merge(
-                            worst,
-                            Worst {
-                                count: 1,
-                                ratio: (r - d) / (2.0 * r),
-                                at: i,
-                            },
-                        );
-                    }
-                }
-                if has_mesh {
-                    let body = (x[i], v[i], w[i], r, inv_inertia[i]);
-                    walls::mesh_pass(
-                        wall_geoms,
-                        plan,
-                        template[i],
-                        x[i],
-                        r,
-                        mesh_row,
-                        |_, p, wall, c, h| {
-                            let (fw, tw) = walls::wall_contact::<T, R>(
-                                p,
-                                wall,
-                                (r - c.overlap, c.normal),
-                                body,
-                                h,
-                                hist_dt,
-                                dt,
-                            );
-                            *f += fw;
-                            *t += tw;
-                            worst = Worst::merge(
-                                worst,
-                                Worst {
-                                    count: 1,
-                                    ratio: c.overlap / (2.0 * r),
-                                    at: i,
-                                },
-                            );
-                        },
-                    );
-                }
-                *touch = worst.count > 0;
-                *f += mass[i] * g;
-                worst
-            })
-            .reduce(|| Worst::NONE, Worst::merge)
+        Ok(o.bad)
     }
 }

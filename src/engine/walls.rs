@@ -283,7 +283,7 @@ pub fn wall_contact<const TANG: bool, const ROLL: bool>(
     let arm = r - 0.5 * delta;
     let v_rel = v - arm * w.cross(&n) - wall.velocity_at(point);
     let w_rel = if ROLL { w - wall.omega() } else { w };
-    let o = law::<TANG, ROLL>(p, delta, n, v_rel, w_rel, 1.0 / inv_i, hist, hist_dt, dt);
+    let o = law::<TANG, ROLL>(p, delta, n, v_rel, w_rel, inv_i, hist, hist_dt, dt);
     (o.f, -arm * n.cross(&o.ft) + o.m_roll)
 }
 
