@@ -1,5 +1,6 @@
-//! Faults: an interrupted or killed run keeps what it computed, and an output folder that
-//! cannot be written is reported before the simulation starts.
+//! Faults: an interrupted or killed run keeps what it computed, an output folder that
+//! cannot be written is reported before the simulation starts, and a full disk is reported
+//! at the failing write, keeping the frames written before it.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -106,4 +107,84 @@ fn unwritable_output_folder_is_refused_before_the_run() {
         "the message names the folder: {err}"
     );
     assert!(!err.contains("panicked"), "{err}");
+}
+
+/// Run drop.deck (30 frames of one sphere) into `out` through `sh -c PREFIX demdeck ...`;
+/// returns the exit code and stderr.
+fn drop_run(out: &Path, prefix: &str) -> (Option<i32>, String) {
+    let o = Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "{prefix} \"$0\" run decks/drop.deck --quiet --out \"$1\""
+        ))
+        .arg(env!("CARGO_BIN_EXE_demdeck"))
+        .arg(out)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn full_disk_at_the_dump_is_reported_before_the_run() {
+    // /dev/full fails every write with ENOSPC, as a full disk does.
+    let out = tmp("devfull");
+    std::fs::create_dir_all(&out).unwrap();
+    std::os::unix::fs::symlink("/dev/full", out.join("drop.h5")).unwrap();
+    let (code, err) = drop_run(&out, "exec");
+    println!("{err}");
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("drop.h5") && err.contains("no space left on device: the disk is full"),
+        "{err}"
+    );
+    assert!(
+        !err.contains("panicked") && !err.contains("buf = 0x"),
+        "{err}"
+    );
+}
+
+#[test]
+fn dump_write_failing_mid_run_names_the_frame_and_keeps_the_frames_before() {
+    // A file size limit (SIGXFSZ ignored, so write() fails with EFBIG) stops the dump after a
+    // few frames, as a disk filling up does, without root.
+    let out = tmp("fsize");
+    let (code, err) = drop_run(&out, "trap '' XFSZ; exec prlimit --fsize=100000");
+    println!("{err}");
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        !err.contains("panicked") && !err.contains("buf = 0x"),
+        "{err}"
+    );
+    let kept: usize = err
+        .split("(the ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("the message says how many frames are kept: {err}"));
+    assert!(
+        err.contains(&format!("frame {kept:06}")) && err.contains("file too large"),
+        "{err}"
+    );
+    let frames = demdeck::liggghts::read_h5(&out.join("drop.h5")).expect("the dump opens");
+    assert!(
+        kept >= 2,
+        "only {kept} frames before the failure: raise the limit"
+    );
+    assert_eq!(
+        frames.len(),
+        kept,
+        "frames readable vs frames reported kept"
+    );
+    for (k, f) in frames.iter().enumerate() {
+        assert_eq!(f.id.len(), 1, "frame {k} is incomplete");
+        assert!(
+            (f.time - 0.005 * k as f64).abs() < 1e-5,
+            "frame {k} at {} s",
+            f.time
+        );
+    }
 }

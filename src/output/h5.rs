@@ -169,6 +169,45 @@ fn describe(err: &io::Error) -> String {
     }
 }
 
+/// The reason of an HDF5 failure. A failed low-level write buries the OS error among
+/// buffer addresses and offsets; report just that error, and name a full disk.
+fn h5_reason(err: &hdf5::Error) -> String {
+    let text = err.to_string();
+    let Some(os) = text
+        .split("error message = '")
+        .nth(1)
+        .and_then(|rest| rest.split('\'').next())
+    else {
+        return text;
+    };
+    let errno = text
+        .split("errno = ")
+        .nth(1)
+        .and_then(|rest| rest.split(',').next())
+        .and_then(|n| n.parse().ok());
+    disk_reason(describe(&io::Error::other(os)), errno)
+}
+
+/// `reason`, naming a full disk when the OS error is ENOSPC.
+fn disk_reason(reason: String, errno: Option<i32>) -> String {
+    const ENOSPC: i32 = 28;
+    if errno == Some(ENOSPC) {
+        format!("{reason}: the disk is full")
+    } else {
+        reason
+    }
+}
+
+/// Bytes per particle row of `field`.
+fn row_bytes(field: DumpField) -> u64 {
+    match field {
+        DumpField::Id | DumpField::Radius => 8,
+        DumpField::Template => 2,
+        DumpField::Position | DumpField::Velocity | DumpField::AngularVelocity => 24,
+        DumpField::Force => 24,
+    }
+}
+
 fn vlen(text: &str) -> hdf5::Result<VarLenUnicode> {
     text.parse::<VarLenUnicode>()
         .map_err(|e| hdf5::Error::from(e.to_string()))
@@ -258,11 +297,11 @@ impl H5Dump {
         let file = hdf5::File::with_options()
             .with_fcpl(|p| p.obj_track_times(false))
             .create(path)
-            .map_err(|e| fail(e.to_string()))?;
+            .map_err(|e| fail(h5_reason(&e)))?;
         let frames_group = write_header(&file, info).map_err(|e| OutputError::Write {
             path: path.to_owned(),
             what: "run metadata".into(),
-            reason: e.to_string(),
+            reason: h5_reason(&e),
         })?;
         let xdmf_path = fields
             .contains(&DumpField::Position)
@@ -291,13 +330,18 @@ impl H5Dump {
         let index = self.written.len();
         let count = self.check_rows(frame, index)?;
         let group = format!("{index:06}");
-        self.write_group(&group, frame, count)
-            .map_err(|e| OutputError::Write {
-                path: self.path.clone(),
-                what: format!("frame {group}"),
-                reason: e.to_string(),
-            })?;
-        self.flush(&format!("frame {group}"))?;
+        let fail = |reason: String| OutputError::Write {
+            path: self.path.clone(),
+            what: format!("frame {group}"),
+            reason: format!("{reason} (the {index} frames before it are complete and readable)"),
+        };
+        let io_fail = |e: io::Error| fail(disk_reason(describe(&e), e.raw_os_error()));
+        let h5_fail = |e: hdf5::Error| fail(h5_reason(&e));
+        self.reserve(self.frame_bytes(frame, count))
+            .map_err(io_fail)?;
+        self.write_group(&group, frame, count).map_err(h5_fail)?;
+        self.file.flush().map_err(h5_fail)?;
+        self.release().map_err(io_fail)?;
         self.written.push(FrameEntry {
             group,
             time: frame.time,
@@ -305,6 +349,43 @@ impl H5Dump {
             bodies: frame.bodies.is_some(),
         });
         self.write_sidecar()
+    }
+
+    /// Generous upper bound of the bytes frame `index` adds to the file: its data, twice,
+    /// plus room for the metadata (object headers, and the frames group's name heap and
+    /// B-tree, which HDF5 may move to the end of the file as they grow).
+    fn frame_bytes(&self, frame: &Frame, count: usize) -> u64 {
+        let rows: u64 = self.fields.iter().map(|&f| row_bytes(f)).sum::<u64>() * count as u64;
+        let bodies = frame.bodies.as_ref().map_or(0, |b| {
+            8 * b.member_body.len() as u64 + 122 * b.id.len() as u64
+        });
+        2 * (rows + bodies) + 64 * 1024 + 32 * self.written.len() as u64
+    }
+
+    /// Claim `bytes` of disk past the end of the file by writing zeros there, so that a
+    /// full disk (or a file size limit) fails here, before HDF5 touches the file: HDF5
+    /// updates its metadata in place, and a write failing halfway through a frame leaves a
+    /// file that no longer opens. HDF5 then writes the frame over these zeros.
+    fn reserve(&self, bytes: u64) -> io::Result<()> {
+        use std::os::unix::fs::FileExt;
+        const ZEROS: [u8; 64 * 1024] = [0; 64 * 1024];
+        let f = fs::OpenOptions::new().write(true).open(&self.path)?;
+        let end = f.metadata()?.len();
+        let mut at = 0;
+        while at < bytes {
+            let n = (bytes - at).min(ZEROS.len() as u64);
+            f.write_all_at(&ZEROS[..n as usize], end + at)?;
+            at += n;
+        }
+        f.sync_data()
+    }
+
+    /// Give back the reserved bytes the frame did not use.
+    fn release(&self) -> io::Result<()> {
+        fs::OpenOptions::new()
+            .write(true)
+            .open(&self.path)?
+            .set_len(self.file.size())
     }
 
     /// Number of frames written so far.
@@ -393,8 +474,8 @@ impl H5Dump {
     fn flush(&self, what: &str) -> Result<(), OutputError> {
         self.file.flush().map_err(|e| OutputError::Write {
             path: self.path.clone(),
-            what: format!("{what} (flush)"),
-            reason: e.to_string(),
+            what: what.to_string(),
+            reason: h5_reason(&e),
         })
     }
 
