@@ -6,60 +6,10 @@ use common::*;
 use demdeck::engine::Engine;
 use demdeck::math::{Real, vec3};
 
-struct Impact {
-    ratio: Real,
-    duration: Real,
-    max_overlap: Real,
-    tn: Real,
-}
-
-/// A sphere of radius `r` hits the plane z = 0 at `v0` without gravity; crossing times of
-/// z = r are interpolated linearly between steps.
-fn impact(en: Real, kn: Real, r: Real, v0: Real, fraction: Real) -> Impact {
-    let mut b = SceneBuilder::new();
-    let pom = b.material("pom", POM_DENSITY);
-    let steel = b.material("steel", 7850.0);
-    b.contact(pom, steel, law(kn, en, 0.0, 0.0));
-    let t = b.sphere("s", r, pom);
-    b.wall("floor", floor(), steel);
-    let (scene, plan) = b.build(fraction);
-    let tn = plan.wall(t, 0).unwrap().tn;
-    let dt = plan.dt;
-    let mut e = Engine::new(&scene, &plan);
-    e.add_particle(
-        t,
-        vec3(0.0, 0.0, r + 3.3 * v0 * dt),
-        vec3(0.0, 0.0, -v0),
-        vec3(0.0, 0.0, 0.0),
-    );
-    let (mut t_in, mut t_out, mut max_overlap) = (None, None, 0.0f64);
-    let mut z_prev = e.state.x[0].z;
-    while t_out.is_none() {
-        e.step().unwrap();
-        let z = e.state.x[0].z;
-        max_overlap = max_overlap.max(r - z);
-        let cross = || e.time() - dt + dt * (z_prev - r) / (z_prev - z);
-        if t_in.is_none() && z < r {
-            t_in = Some(cross());
-        } else if t_in.is_some() && z >= r {
-            t_out = Some(cross());
-        }
-        z_prev = z;
-        assert!(e.time() < 100.0 * tn, "no rebound after 100 t_n");
-    }
-    e.step().unwrap();
-    Impact {
-        ratio: e.state.v[0].z / v0,
-        duration: t_out.unwrap() - t_in.unwrap(),
-        max_overlap,
-        tn,
-    }
-}
-
 #[test]
 fn restitution_and_duration_of_a_wall_impact_match_e_n_and_t_n() {
     for en in [0.3, 0.6, 0.9] {
-        let m = impact(en, 1e5, 2.5e-3, 1.0, 1.0 / 200.0);
+        let m = impact(en, 1e5, 2.5e-3, 1.0, 1.0 / 200.0).unwrap();
         println!(
             "e_n {en}: rebound/impact {:.5} (expected {en}, {:.3} %), duration {:.5e} s (t_n {:.5e} s, {:.3} %)",
             m.ratio,
@@ -80,7 +30,7 @@ fn restitution_and_duration_of_a_wall_impact_match_e_n_and_t_n() {
 
 #[test]
 fn paper_reference_impact_of_a_5_mm_pom_sphere() {
-    let m = impact(0.8, 1e5, 2.5e-3, 0.99045, 1.0 / 200.0);
+    let m = impact(0.8, 1e5, 2.5e-3, 0.99045, 1.0 / 200.0).unwrap();
     println!(
         "5 mm POM, e_n 0.80, k_n 1e5 N/m, 0.99045 m/s: t_n {:.5e} s (paper 9.6353e-5 s), measured \
          duration {:.5e} s, max overlap {:.5e} m (paper 2.7239e-5 m), rebound ratio {:.5}",

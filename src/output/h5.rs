@@ -368,7 +368,7 @@ impl H5Dump {
     /// file that no longer opens. HDF5 then writes the frame over these zeros.
     fn reserve(&self, bytes: u64) -> io::Result<()> {
         use std::os::unix::fs::FileExt;
-        const ZEROS: [u8; 64 * 1024] = [0; 64 * 1024];
+        static ZEROS: [u8; 64 * 1024] = [0; 64 * 1024];
         let f = fs::OpenOptions::new().write(true).open(&self.path)?;
         let end = f.metadata()?.len();
         let mut at = 0;

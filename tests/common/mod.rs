@@ -1,8 +1,10 @@
 //! Scenes built in code for the physics tests: materials, contact laws, templates, walls,
 //! inserts, domain and time step, with the Plan derived as `demdeck run` would.
 #![allow(dead_code)] // each test binary uses a different subset
+#![allow(clippy::result_large_err)] // Diagnostic is the project's error type (src/lib.rs)
 
-use demdeck::deck::Span;
+use demdeck::deck::{Diagnostic, Span};
+use demdeck::engine::Engine;
 use demdeck::math::{Real, Vec3, vec3};
 use demdeck::scene::plan::Plan;
 use demdeck::scene::{
@@ -157,6 +159,69 @@ pub fn floor() -> WallShape {
         point: Vec3::zeros(),
         normal: vec3(0.0, 0.0, 1.0),
     }
+}
+
+pub struct Impact {
+    pub ratio: Real,
+    pub duration: Real,
+    pub max_overlap: Real,
+    pub tn: Real,
+}
+
+/// A sphere of radius `r` hits the plane z = 0 at `v0` without gravity; crossing times of
+/// z = r are interpolated linearly between steps. `Err`: a stability guard stopped it.
+pub fn impact(en: Real, kn: Real, r: Real, v0: Real, fraction: Real) -> Result<Impact, Diagnostic> {
+    let mut b = SceneBuilder::new();
+    let pom = b.material("pom", POM_DENSITY);
+    let steel = b.material("steel", 7850.0);
+    b.contact(pom, steel, law(kn, en, 0.0, 0.0));
+    let t = b.sphere("s", r, pom);
+    b.wall("floor", floor(), steel);
+    let (scene, plan) = b.build(fraction);
+    let tn = plan.wall(t, 0).unwrap().tn;
+    let dt = plan.dt;
+    let mut e = Engine::new(&scene, &plan);
+    e.add_particle(
+        t,
+        vec3(0.0, 0.0, r + 3.3 * v0 * dt),
+        vec3(0.0, 0.0, -v0),
+        vec3(0.0, 0.0, 0.0),
+    );
+    let (mut t_in, mut t_out, mut max_overlap) = (None, None, 0.0f64);
+    let mut z_prev = e.state.x[0].z;
+    while t_out.is_none() {
+        e.step()?;
+        let z = e.state.x[0].z;
+        max_overlap = max_overlap.max(r - z);
+        let cross = || e.time() - dt + dt * (z_prev - r) / (z_prev - z);
+        if t_in.is_none() && z < r {
+            t_in = Some(cross());
+        } else if t_in.is_some() && z >= r {
+            t_out = Some(cross());
+        }
+        z_prev = z;
+        assert!(e.time() < 100.0 * tn, "no rebound after 100 t_n");
+    }
+    e.step()?;
+    Ok(Impact {
+        ratio: e.state.v[0].z / v0,
+        duration: t_out.unwrap() - t_in.unwrap(),
+        max_overlap,
+        tn,
+    })
+}
+
+/// Peak overlap of a linear spring-dashpot impact at `v0` (x'' = -w^2 x - 2 zeta w x',
+/// x(0) = 0, x'(0) = v0): x_max = v0 / w exp(-zeta arccos(zeta) / sqrt(1 - zeta^2)),
+/// w = sqrt(k_n/m_eff), zeta = -ln e_n / sqrt(pi^2 + ln^2 e_n).
+pub fn peak_overlap(v0: Real, meff: Real, kn: Real, en: Real) -> Real {
+    let zeta = damping_ratio(en);
+    v0 * (meff / kn).sqrt() * (-zeta * zeta.acos() / (1.0 - zeta * zeta).sqrt()).exp()
+}
+
+/// Damping ratio of the restitution-exact dashpot.
+pub fn damping_ratio(en: Real) -> Real {
+    -en.ln() / (PI * PI + en.ln().powi(2)).sqrt()
 }
 
 /// Relative deviation, for printing and asserting.
