@@ -7,13 +7,6 @@ mod cases;
 mod common;
 use cases::*;
 use common::*;
-use demdeck::math::Real;
-use demdeck::scene::build::MAX_STEP_FRACTION;
-
-/// The guard's text for a run stopped at a coarse step names the step and the remedy.
-fn names_the_time_step(text: &str) -> bool {
-    text.contains("time step") && text.contains("t_n") && text.contains("timestep auto")
-}
 
 #[test]
 fn resting_sphere_is_stable_up_to_the_velocity_verlet_limit_and_stopped_beyond() {
@@ -28,72 +21,34 @@ fn resting_sphere_is_stable_up_to_the_velocity_verlet_limit_and_stopped_beyond()
         for (f, o) in &l.runs {
             println!("  dt = {f:.4} t_n: {o}");
         }
-        // 1 %: the bisection resolves 0.002 t_n (0.3-0.5 % of the limit), and just above
-        // the limit the oscillation grows slowly: 2e5 steps must see the contact open.
-        assert!(
-            rel(l.found, l.predicted) < 0.01,
-            "e_n {en}: found {} vs {}",
-            l.found,
-            l.predicted
-        );
-        for (f, o) in &l.runs {
-            match o {
-                Outcome::Rest => assert!(*f <= l.found),
-                Outcome::Stopped(text) => assert!(names_the_time_step(text), "{text}"),
-                // Within 5 % above the limit a strongly damped contact may only chatter:
-                // the sphere leaves the floor, but each landing loses what the contact gained.
-                Outcome::Moving(_) => assert!(
-                    *f < 1.05 * l.predicted,
-                    "e_n {en}, dt {f} t_n: unstable but not stopped"
-                ),
-            }
-        }
+        l.check().unwrap_or_else(|e| panic!("e_n {en}: {e}"));
     }
 }
 
 #[test]
 fn bed_rests_below_its_network_limit_and_the_guard_stops_it_above_the_pair_limit() {
-    let x = frictionless_bed(200);
-    let network = network_limit(&x);
-    let pair = verlet_limit(1.0);
-    println!(
-        "{} spheres; linear limit of the contact network {network:.4} t_n, of one pair {pair:.4} t_n",
-        x.len()
+    let s = bed_sweep(
+        200,
+        &[
+            0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.5, 0.6, 0.7, 0.8, 1.0,
+        ],
+        10_000,
     );
-    let fractions = [
-        0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.5, 0.6, 0.7, 0.8, 1.0,
-    ];
-    let runs: Vec<(Real, Outcome)> = fractions
-        .iter()
-        .map(|&f| (f, bed_run(&x, f, 10_000)))
-        .collect();
-    for (f, o) in &runs {
+    println!(
+        "{} spheres; linear limit of the contact network {:.4} t_n, of one pair {:.4} t_n",
+        s.n, s.network, s.pair
+    );
+    for (f, o) in &s.runs {
         println!("  dt = {f:.2} t_n: {o}");
     }
-    let rest_up_to = runs.iter().take_while(|r| r.1.is_rest()).last();
-    println!("at rest up to {:?} t_n", rest_up_to.map(|r| r.0));
-    for (f, o) in &runs {
-        if *f <= MAX_STEP_FRACTION {
-            // The largest step a deck may ask for keeps a bed at rest.
-            assert!(o.is_rest(), "dt {f} t_n: {o}");
-        }
-        if *f > network * 1.02 {
-            // Linear theory: no rest above the network's limit (2 % for the power iteration).
-            assert!(!o.is_rest(), "dt {f} t_n at rest above the limit {network}");
-        }
-        if *f > pair {
-            match o {
-                Outcome::Stopped(text) => assert!(names_the_time_step(text), "{text}"),
-                _ => panic!("dt {f} t_n above the pair limit {pair}: {o}"),
-            }
-        }
-    }
+    println!("at rest up to {:?} t_n", s.rest_up_to());
+    s.check().unwrap();
 }
 
 #[test]
 fn stiff_soft_and_10_m_s_impacts_keep_restitution_and_peak_overlap() {
     let en = 0.8;
-    let m = POM_DENSITY * 4.0 / 3.0 * std::f64::consts::PI * R5.powi(3);
+    let m = pom5_mass();
     for (kn, v0) in [(1e7, 1.0), (1e7, 10.0), (1e3, 1.0), (1e5, 10.0)] {
         let i = impact(en, kn, R5, v0, 1.0 / 50.0).unwrap();
         let peak = peak_overlap(v0, m, kn, en);
@@ -108,9 +63,9 @@ fn stiff_soft_and_10_m_s_impacts_keep_restitution_and_peak_overlap() {
         );
         // dt = t_n/50: the restitution is 0.4 % high at this sampling (validation/README);
         // the peak overlap, sampled per step, is off by O((pi/50)^2) = 0.4 %.
-        assert!(rel(i.ratio, en) < 1e-2, "rebound {}", i.ratio);
+        assert!(rel(i.ratio, en) < TOL_IMPACT, "rebound {}", i.ratio);
         assert!(
-            rel(i.max_overlap, peak) < 1e-2,
+            rel(i.max_overlap, peak) < TOL_IMPACT,
             "peak overlap {} m",
             i.max_overlap
         );
@@ -121,7 +76,7 @@ fn stiff_soft_and_10_m_s_impacts_keep_restitution_and_peak_overlap() {
 #[test]
 fn soft_contact_stops_with_a_stiffness_diagnostic_when_the_overlap_passes_10_percent() {
     // k_n 1e3 N/m at 2 m/s: closed-form peak overlap 11 % of the diameter.
-    let m = POM_DENSITY * 4.0 / 3.0 * std::f64::consts::PI * R5.powi(3);
+    let m = pom5_mass();
     println!(
         "predicted peak {:.1} % of d",
         100.0 * peak_overlap(2.0, m, 1e3, 0.8) / (2.0 * R5)
@@ -181,9 +136,9 @@ fn floor_carries_the_weight_of_a_bed_under_a_heavy_lid() {
     );
     // At rest (KE below 1 mm/s per sphere) the floor's elastic force balances the weight;
     // 0.5 % leaves room for the residual vibration averaged over the window.
-    assert!(rel(l.floor_force, l.weight) < 5e-3);
+    assert!(rel(l.floor_force, l.weight) < TOL_FORCE);
     assert!(
-        l.max_overlap < 0.005,
+        l.max_overlap < STUDY_OVERLAP,
         "overlap {} above the study's 0.5 %",
         l.max_overlap
     );
@@ -210,7 +165,7 @@ fn settled_bed_neither_heats_nor_creeps_over_1e5_steps() {
     assert!(c.ke.1 < c.rest, "kinetic energy rose above the rest level");
     // 1e-7 m, below the largest contact overlap (about 3e-5 of d = 1.6e-7 m): compaction,
     // lift or a sphere working its way up would move the heights by more.
-    assert!(c.mean_drift.abs() < 1e-7 && c.top_drift.abs() < 1e-7);
+    assert!(c.mean_drift.abs() < TOL_CREEP && c.top_drift.abs() < TOL_CREEP);
     assert!(c.overlap.1 < 1.5 * c.overlap.0, "overlap crept");
 }
 
@@ -229,5 +184,9 @@ fn study_mixture_of_5_7_10_mm_settles_with_overlaps_under_half_a_percent() {
         100.0 * m.final_overlap
     );
     assert!(m.settled, "the mixture did not come to rest in 2 s");
-    assert!(m.final_overlap < 0.005, "overlap {}", m.final_overlap);
+    assert!(
+        m.final_overlap < STUDY_OVERLAP,
+        "overlap {}",
+        m.final_overlap
+    );
 }

@@ -2,6 +2,7 @@
 //! `benches/stress.rs` (long runs, tabulated). Each returns what it measured beside what
 //! theory predicts. Scenes are built in code, so time steps above the deck's t_n/10 cap
 //! (`MAX_STEP_FRACTION`) can be tried.
+#![allow(dead_code)] // the tests and the long runs report different fields
 #![allow(clippy::result_large_err)] // Diagnostic is the project's error type (src/lib.rs)
 
 use crate::common::*;
@@ -12,8 +13,27 @@ use demdeck::scene::plan::Plan;
 use demdeck::scene::{Aabb, Amount, PairLaw, Region, Scene, WallShape};
 use std::f64::consts::PI;
 
+/// Tolerances shared by the tests and the long runs (reasons at the tests' assertions).
+/// Found vs predicted stability limit of one contact, relative.
+pub const TOL_LIMIT: Real = 0.01;
+/// Band above the limit where a strongly damped contact may chatter without a stop, relative.
+pub const CHATTER_BAND: Real = 0.05;
+/// Rebound ratio and peak overlap at dt = t_n/50 vs closed form, relative.
+pub const TOL_IMPACT: Real = 0.01;
+/// Floor force vs weight under the lid, relative.
+pub const TOL_FORCE: Real = 5e-3;
+/// The study's largest overlap, fraction of the diameter.
+pub const STUDY_OVERLAP: Real = 0.005;
+/// Drift of a settled bed's heights, m.
+pub const TOL_CREEP: Real = 1e-7;
+
 /// Radius of the study's 5 mm sphere, m.
 pub const R5: Real = 2.5e-3;
+/// Mass of a 5 mm POM sphere (the paper's 9.3593e-5 kg), kg.
+pub fn pom5_mass() -> Real {
+    POM_DENSITY * 4.0 / 3.0 * PI * R5.powi(3)
+}
+
 /// POM-POM and POM-acrylic laws of `decks/settle.deck` (the calibrated study values).
 pub fn study_pom() -> (PairLaw, PairLaw) {
     (
@@ -111,6 +131,37 @@ pub struct Limit {
     pub predicted: Real,
     pub found: Real,
     pub runs: Vec<(Real, Outcome)>,
+}
+
+impl Limit {
+    /// The found limit lies within [`TOL_LIMIT`] of the prediction (the bisection's
+    /// resolution plus the slow growth just above the limit), and every run that did not
+    /// stay at rest was stopped by a guard naming the time step, but for chatter within
+    /// [`CHATTER_BAND`] above the limit.
+    pub fn check(&self) -> Result<(), String> {
+        if rel(self.found, self.predicted) >= TOL_LIMIT {
+            return Err(format!(
+                "found {} t_n vs predicted {} t_n",
+                self.found, self.predicted
+            ));
+        }
+        for (f, o) in &self.runs {
+            match o {
+                Outcome::Rest if *f > self.found => return Err(format!("{f} t_n at rest")),
+                Outcome::Stopped(text) if !names_the_time_step(text) => return Err(text.clone()),
+                Outcome::Moving(_) if *f >= (1.0 + CHATTER_BAND) * self.predicted => {
+                    return Err(format!("{f} t_n: unstable but not stopped"));
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The guard's text for a run stopped at a coarse step names the step and the remedy.
+pub fn names_the_time_step(text: &str) -> bool {
+    text.contains("time step") && text.contains("t_n") && text.contains("timestep auto")
 }
 
 pub fn resting_limit(en: Real, steps: usize, resolution: Real) -> Limit {
@@ -213,12 +264,68 @@ pub fn bed_run(x: &[Vec3], fraction: Real, steps: usize) -> Outcome {
     watch(&mut e, steps, |e| e.kinetic_energy() < rest)
 }
 
+/// [`bed_run`] at each step of `fractions` (ascending) on a bed of `n` spheres.
+pub struct BedSweep {
+    pub n: usize,
+    /// [`network_limit`] of the bed and [`verlet_limit`] of one undamped contact, dt/t_n.
+    pub network: Real,
+    pub pair: Real,
+    pub runs: Vec<(Real, Outcome)>,
+}
+
+pub fn bed_sweep(n: usize, fractions: &[Real], steps: usize) -> BedSweep {
+    let x = frictionless_bed(n);
+    BedSweep {
+        n,
+        network: network_limit(&x),
+        pair: verlet_limit(1.0),
+        runs: fractions
+            .iter()
+            .map(|&f| (f, bed_run(&x, f, steps)))
+            .collect(),
+    }
+}
+
+impl BedSweep {
+    /// Largest step of the sweep up to which every run stayed at rest.
+    pub fn rest_up_to(&self) -> Option<Real> {
+        self.runs
+            .iter()
+            .take_while(|r| r.1.is_rest())
+            .last()
+            .map(|r| r.0)
+    }
+
+    /// The largest step a deck may ask for keeps the bed at rest; no rest above the
+    /// network's linear limit (2 % for the power iteration); above one contact's limit the
+    /// guard stops every run, naming the time step.
+    pub fn check(&self) -> Result<(), String> {
+        for (f, o) in &self.runs {
+            let fail = |why: &str| Err(format!("dt {f} t_n: {why} ({o})"));
+            if *f <= demdeck::scene::build::MAX_STEP_FRACTION && !o.is_rest() {
+                return fail("the largest step a deck may use does not keep the bed at rest");
+            }
+            if *f > 1.02 * self.network && o.is_rest() {
+                return fail("at rest above the network's limit");
+            }
+            match o {
+                Outcome::Stopped(text) if !names_the_time_step(text) => return Err(text.clone()),
+                Outcome::Rest | Outcome::Moving(_) if *f > self.pair => {
+                    return fail("above one contact's limit and not stopped");
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Linear stability limit of the bed at `x`, dt / t_n: 2 / omega_max, omega_max^2 the
 /// largest eigenvalue of M^-1 K of its contact network (normal springs k_n = 1e5 N/m between
 /// overlapping spheres and with the box faces; the preload's geometric stiffness, F/d of
 /// about 1 N/m, is negligible), by power iteration; t_n = pi sqrt(m / 2 k_n).
 pub fn network_limit(x: &[Vec3]) -> Real {
-    let (kn, m) = (1e5, POM_DENSITY * 4.0 / 3.0 * PI * R5.powi(3));
+    let (kn, m) = (1e5, pom5_mass());
     let n = x.len();
     let mut springs: Vec<(usize, Option<usize>, Vec3)> = Vec::new();
     for i in 0..n {
