@@ -1,6 +1,6 @@
 //! Stress suite, long runs: the cases of `tests/stress.rs` with finer sweeps and longer runs
 //! (the settled bed over 1e6 steps), as a Markdown table on stdout and in
-//! `target/stress.md` (benches/README.md, "Stress suite"). About 10 minutes on one core:
+//! `target/stress.md` (benches/README.md, "Stress suite"). About 2 minutes on one core:
 //! `nice -n 15 cargo bench --bench stress`.
 
 #![allow(clippy::result_large_err)] // Diagnostic is the project's error type (src/lib.rs)
@@ -35,8 +35,12 @@ fn main() {
     let mut t = Table(Vec::new());
     for en in [1.0, 0.8, 0.3] {
         let l = resting_limit(en, 1_000_000, 0.0005);
-        let chatter = l.runs.iter().filter(|r| matches!(r.1, Outcome::Moving(_)));
-        let chatter: Vec<String> = chatter.map(|r| format!("{:.4}", r.0)).collect();
+        let mut chatter: Vec<Real> = (l.runs.iter())
+            .filter(|r| matches!(r.1, Outcome::Moving(_)))
+            .map(|r| r.0)
+            .collect();
+        chatter.sort_by(Real::total_cmp);
+        let chatter: Vec<String> = chatter.iter().map(|f| format!("{f:.4}")).collect();
         t.row(
             &format!("dt limit, sphere resting on a floor, e_n {en} (1e6 steps per run)"),
             format!(

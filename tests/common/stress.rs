@@ -509,7 +509,8 @@ pub struct Mixed {
     pub final_overlap: Real,
 }
 
-/// `mass` kg of each size poured from up to 100 mm into a 40 x 40 mm acrylic box; contact laws
+/// `mass` kg of each size poured from a region 10 m/kg * `mass` high (random placement
+/// needs about three times the packed volume) into a 40 x 40 mm acrylic box; contact laws
 /// per size pair from the study's Tables 2-4 (e_n per size pair; mu and mu_roll of unlike
 /// sizes: the mean of the like-size values, which the study does not give).
 pub fn mixed(mass: Real) -> Result<Mixed, Diagnostic> {
@@ -541,12 +542,12 @@ pub fn mixed(mass: Real) -> Result<Mixed, Diagnostic> {
         .collect();
     let bx = Aabb {
         lo: vec3(0.0, 0.0, 0.0),
-        hi: vec3(0.04, 0.04, 0.12),
+        hi: vec3(0.04, 0.04, 10.0 * mass + 0.02),
     };
     b.wall("box", WallShape::Box(bx), acrylic);
     b.gravity(vec3(0.0, 0.0, -9.81));
     let region = Aabb {
-        hi: vec3(0.04, 0.04, 0.1),
+        hi: vec3(0.04, 0.04, 10.0 * mass),
         ..bx
     };
     let mix = ts.iter().map(|&t| (t, 1.0 / 3.0)).collect();
