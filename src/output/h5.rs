@@ -203,8 +203,10 @@ fn row_bytes(field: DumpField) -> u64 {
     match field {
         DumpField::Id | DumpField::Radius => 8,
         DumpField::Template => 2,
-        DumpField::Position | DumpField::Velocity | DumpField::AngularVelocity => 24,
-        DumpField::Force => 24,
+        DumpField::Position
+        | DumpField::Velocity
+        | DumpField::AngularVelocity
+        | DumpField::Force => 24,
     }
 }
 
@@ -351,7 +353,7 @@ impl H5Dump {
         self.write_sidecar()
     }
 
-    /// Generous upper bound of the bytes frame `index` adds to the file: its data, twice,
+    /// Generous upper bound of the bytes the next frame adds to the file: its data, twice,
     /// plus room for the metadata (object headers, and the frames group's name heap and
     /// B-tree, which HDF5 may move to the end of the file as they grow).
     fn frame_bytes(&self, frame: &Frame, count: usize) -> u64 {
@@ -362,14 +364,23 @@ impl H5Dump {
         2 * (rows + bodies) + 64 * 1024 + 32 * self.written.len() as u64
     }
 
+    /// The dump opened for plain writes beside HDF5, if it is a regular file (not a device).
+    fn open_plain(&self) -> io::Result<Option<fs::File>> {
+        let f = fs::OpenOptions::new().write(true).open(&self.path)?;
+        Ok(f.metadata()?.is_file().then_some(f))
+    }
+
     /// Claim `bytes` of disk past the end of the file by writing zeros there, so that a
     /// full disk (or a file size limit) fails here, before HDF5 touches the file: HDF5
     /// updates its metadata in place, and a write failing halfway through a frame leaves a
-    /// file that no longer opens. HDF5 then writes the frame over these zeros.
+    /// file that no longer opens. HDF5 then writes the frame over these zeros. (Local file
+    /// systems reserve the blocks at write(); no sync, which would cost a disk flush.)
     fn reserve(&self, bytes: u64) -> io::Result<()> {
         use std::os::unix::fs::FileExt;
         static ZEROS: [u8; 64 * 1024] = [0; 64 * 1024];
-        let f = fs::OpenOptions::new().write(true).open(&self.path)?;
+        let Some(f) = self.open_plain()? else {
+            return Ok(());
+        };
         let end = f.metadata()?.len();
         let mut at = 0;
         while at < bytes {
@@ -377,15 +388,16 @@ impl H5Dump {
             f.write_all_at(&ZEROS[..n as usize], end + at)?;
             at += n;
         }
-        f.sync_data()
+        Ok(())
     }
 
-    /// Give back the reserved bytes the frame did not use.
+    /// Give back the reserved bytes the frame did not use: cut the file to HDF5's size
+    /// (the larger of its end of allocation and what it wrote; 0 if it cannot tell).
     fn release(&self) -> io::Result<()> {
-        fs::OpenOptions::new()
-            .write(true)
-            .open(&self.path)?
-            .set_len(self.file.size())
+        match (self.open_plain()?, self.file.size()) {
+            (Some(f), size) if size > 0 => f.set_len(size),
+            _ => Ok(()),
+        }
     }
 
     /// Number of frames written so far.
