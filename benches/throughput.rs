@@ -97,6 +97,7 @@ fn bed(n: usize) -> Scene {
         dumps: Vec::new(),
         measures: Vec::new(),
         stages: Vec::new(),
+        restart: None,
         timestep_spec: TimestepSpec::Auto { fraction: 0.05 },
         timestep: 0.0,
         timestep_span: None,

@@ -14,5 +14,6 @@ pub mod liggghts;
 pub mod math;
 pub mod measure;
 pub mod output;
+pub mod restart;
 pub mod run;
 pub mod scene;

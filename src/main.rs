@@ -48,6 +48,10 @@ enum Command {
         /// No progress output.
         #[arg(long)]
         quiet: bool,
+        /// Continue from a checkpoint written by the deck's `restart` (same deck, same --set,
+        /// same --out): the results are bit-identical to an uninterrupted run.
+        #[arg(long, value_name = "FILE")]
+        restart: Option<PathBuf>,
     },
     /// Check a deck without running it: print every problem, or the resolved scene and plan.
     Check {
@@ -127,6 +131,7 @@ fn main() -> ExitCode {
             threads,
             set,
             quiet,
+            restart,
         } => {
             let out = out.unwrap_or_else(|| default_out(&deck));
             let (sources, built) = scene::load(&deck, &set);
@@ -153,6 +158,7 @@ fn main() -> ExitCode {
                 threads: threads.max(1),
                 progress,
                 interrupt: Some(&INTERRUPT),
+                resume: restart,
             };
             match run::execute(&built.scene, &opts) {
                 Ok(summary) => {
@@ -192,6 +198,10 @@ fn main() -> ExitCode {
                     eprint!("{}", d.render(&sources, std::io::stderr().is_terminal()));
                     ExitCode::from(EXIT_UNSTABLE)
                 }
+                Err(RunError::Restart(d)) => {
+                    eprint!("{}", d.render(&sources, std::io::stderr().is_terminal()));
+                    ExitCode::from(EXIT_BAD_DECK)
+                }
                 Err(RunError::Output(e)) => {
                     eprintln!("error: {e}");
                     ExitCode::FAILURE
@@ -226,7 +236,9 @@ fn help(topic: Option<&str>) -> ExitCode {
     match topic {
         None => {
             println!("demdeck - DEM simulations driven by .deck files\n");
-            println!("Usage: demdeck run DECK [--out DIR] [--threads N] [--set NAME=VALUE]...");
+            println!(
+                "Usage: demdeck run DECK [--out DIR] [--threads N] [--set NAME=VALUE]... [--restart FILE]"
+            );
             println!("       demdeck check DECK [--set NAME=VALUE]...");
             println!("       demdeck liggghts DECK [-o DIR] [--set NAME=VALUE]...");
             println!("       demdeck help COMMAND | units\n");

@@ -3,6 +3,7 @@
 
 use crate::deck::diagnostic::{Diagnostic, Diagnostics};
 use crate::engine::Engine;
+use crate::engine::checkpoint::EngineState;
 use crate::math::Real;
 use crate::measure::probe::{Probe, Schedule};
 use crate::output::h5::{Frame, H5Dump, OutputError, RunInfo};
@@ -10,6 +11,8 @@ use crate::output::summary::{MeasureSummary, StageSummary, Summary};
 use crate::scene::plan::Plan;
 use crate::scene::{Scene, Stage};
 use indexmap::IndexMap;
+use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -30,9 +33,12 @@ pub struct RunOptions {
     pub out_dir: PathBuf,
     pub threads: usize,
     pub progress: Progress,
-    /// Set (e.g. by Ctrl-C) to stop after the current step: the run then writes a last frame
-    /// of every dump and a summary marked `interrupted`.
+    /// Set (e.g. by Ctrl-C) to stop after the current step: the run then writes a
+    /// checkpoint (if the deck has `restart`), a last frame of every dump and a summary
+    /// marked `interrupted`.
     pub interrupt: Option<&'static AtomicBool>,
+    /// Continue from this checkpoint (written by the same deck into the same `out_dir`).
+    pub resume: Option<PathBuf>,
 }
 
 /// Why a run stopped early.
@@ -44,6 +50,8 @@ pub enum RunError {
     Unstable(Diagnostic),
     /// A file could not be written (exit code 1).
     Output(OutputError),
+    /// The checkpoint to continue from is missing, damaged or of another deck (exit code 2).
+    Restart(Diagnostic),
 }
 
 impl From<OutputError> for RunError {
@@ -71,6 +79,15 @@ pub fn probe_outputs(scene: &Scene, out_dir: &Path) -> Diagnostics {
             );
         }
     }
+    if let Some(r) = &scene.restart
+        && let Err(e) = crate::output::h5::probe_writable(&out_dir.join(&r.file))
+    {
+        d.push(
+            Diagnostic::error(format!("the checkpoint cannot be written: {e}"))
+                .at(r.span, "this restart")
+                .help("choose another `--out` folder or `file` name"),
+        );
+    }
     d
 }
 
@@ -82,6 +99,14 @@ pub fn execute(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
             reason: e.to_string(),
         })
     })?;
+    // Read before any output is touched: a refused checkpoint leaves the dumps as they are.
+    let resume = match &opts.resume {
+        Some(path) => Some(
+            crate::restart::read::<Checkpoint>(path, crate::restart::deck_hash(scene))
+                .map_err(RunError::Restart)?,
+        ),
+        None => None,
+    };
     let probe = probe_outputs(scene, &opts.out_dir);
     if probe.has_errors() {
         return Err(RunError::Deck(probe));
@@ -91,7 +116,51 @@ pub fn execute(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
         .build()
         .expect("a thread pool of the requested size");
     let plan = Plan::from_scene(scene);
-    pool.install(|| Driver::new(scene, &plan, opts)?.run())
+    pool.install(|| Driver::new(scene, &plan, opts, resume)?.run())
+}
+
+/// Where the run is in its stages (saved in checkpoints).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct Cursor {
+    /// The stage being run (index into `scene.stages`).
+    stage: usize,
+    /// Simulated time and step count when it began.
+    start: Real,
+    steps0: u64,
+    /// Its time loop has begun (the stage's first outputs are written): a resumed run
+    /// re-enters the loop.
+    stepping: bool,
+    /// `run until rest`: the kinetic energy threshold (J, from the mass at the stage's
+    /// start) and since when the energy has stayed below it.
+    threshold: Real,
+    below_since: Option<Real>,
+}
+
+impl Cursor {
+    fn at(stage: usize) -> Cursor {
+        Cursor {
+            stage,
+            start: 0.0,
+            steps0: 0,
+            stepping: false,
+            threshold: 0.0,
+            below_since: None,
+        }
+    }
+}
+
+/// Everything a checkpoint holds: with the scene, all that the rest of the run depends on.
+#[derive(Serialize, Deserialize)]
+struct Checkpoint {
+    engine: EngineState,
+    at: Cursor,
+    probes: Vec<Probe>,
+    /// Per dump: frames written and its schedule.
+    dumps: Vec<(usize, Schedule)>,
+    /// The schedule of checkpoints.
+    next_checkpoint: Schedule,
+    stages: Vec<StageSummary>,
+    done_before: Real,
 }
 
 struct Driver<'a> {
@@ -107,10 +176,24 @@ struct Driver<'a> {
     done_before: Real,
     last_log: Instant,
     interrupted: bool,
+    at: Cursor,
+    restart: Option<Checkpoints>,
+}
+
+/// The deck's `restart`: where checkpoints go and when the next is due.
+struct Checkpoints {
+    path: PathBuf,
+    next: Schedule,
+    deck_hash: u64,
 }
 
 impl<'a> Driver<'a> {
-    fn new(scene: &'a Scene, plan: &'a Plan, opts: &'a RunOptions) -> Result<Self, RunError> {
+    fn new(
+        scene: &'a Scene,
+        plan: &'a Plan,
+        opts: &'a RunOptions,
+        resume: Option<Checkpoint>,
+    ) -> Result<Self, RunError> {
         let names: Vec<String> = scene.templates.keys().cloned().collect();
         let info = RunInfo {
             title: &scene.title,
@@ -120,13 +203,45 @@ impl<'a> Driver<'a> {
             template_names: &names,
             timestep: scene.timestep,
         };
+        let mut eng = Engine::new(scene, plan);
+        let mut restart = scene.restart.as_ref().map(|r| Checkpoints {
+            path: opts.out_dir.join(&r.file),
+            next: Schedule::new(r.every, r.every),
+            deck_hash: crate::restart::deck_hash(scene),
+        });
         let mut dumps = Vec::new();
-        for d in &scene.dumps {
-            let h5 = H5Dump::create(&opts.out_dir.join(&d.file), &d.fields, &info)?;
-            dumps.push((h5, Schedule::new(d.every, 0.0)));
-        }
         let mut probes = Probe::builtins();
         probes.extend(scene.measures.iter().map(Probe::new));
+        let (mut at, mut stages, mut done_before) = (Cursor::at(0), Vec::new(), 0.0);
+        match resume {
+            None => {
+                for d in &scene.dumps {
+                    let h5 = H5Dump::create(&opts.out_dir.join(&d.file), &d.fields, &info)?;
+                    dumps.push((h5, Schedule::new(d.every, 0.0)));
+                }
+            }
+            Some(ck) => {
+                // The deck hash makes these equal; checked so that a mismatch cannot panic.
+                if ck.dumps.len() != scene.dumps.len() || ck.probes.len() != probes.len() {
+                    return Err(RunError::Restart(Diagnostic::error(
+                        "the checkpoint's dumps and measures do not match the deck",
+                    )));
+                }
+                eng.restore(ck.engine).map_err(|why| {
+                    RunError::Restart(Diagnostic::error(format!(
+                        "the checkpoint does not fit the deck: {why}"
+                    )))
+                })?;
+                for (d, (frames, sched)) in scene.dumps.iter().zip(ck.dumps) {
+                    let path = opts.out_dir.join(&d.file);
+                    dumps.push((H5Dump::resume(&path, &d.fields, &info, frames)?, sched));
+                }
+                if let Some(r) = &mut restart {
+                    r.next = ck.next_checkpoint;
+                }
+                (probes, at, stages, done_before) = (ck.probes, ck.at, ck.stages, ck.done_before);
+            }
+        }
         let planned = scene
             .stages
             .iter()
@@ -146,29 +261,33 @@ impl<'a> Driver<'a> {
         });
         Ok(Driver {
             scene,
-            eng: Engine::new(scene, plan),
+            eng,
             opts,
             dumps,
             probes,
-            stages: Vec::new(),
+            stages,
             started: Instant::now(),
             bar,
             planned,
-            done_before: 0.0,
+            done_before,
             last_log: Instant::now(),
             interrupted: false,
+            at,
+            restart,
         })
     }
 
     fn run(mut self) -> Result<Summary, RunError> {
-        for stage in &self.scene.stages {
-            if self.interrupted {
-                break;
+        let scene = self.scene;
+        while !self.interrupted && self.at.stage < scene.stages.len() {
+            let wall0 = Instant::now();
+            if !self.at.stepping {
+                (self.at.start, self.at.steps0) = (self.eng.time(), self.eng.steps());
             }
-            let (start, steps0, wall0) = (self.eng.time(), self.eng.steps(), Instant::now());
-            let (kind, rest_reached, placed) = match stage {
+            let start = self.at.start;
+            let (kind, rest_reached, placed) = match &scene.stages[self.at.stage] {
                 Stage::Insert(i) => {
-                    let ins = &self.scene.inserts[*i];
+                    let ins = &scene.inserts[*i];
                     let placed = self.eng.insert(*i).map_err(|s| {
                         RunError::Deck(
                             Diagnostic::error(format!(
@@ -193,21 +312,24 @@ impl<'a> Driver<'a> {
                 Stage::RunUntilRest {
                     kinetic, hold, max, ..
                 } => {
-                    let threshold = kinetic
-                        .unwrap_or_else(|| 0.5 * self.total_mass() * REST_SPEED * REST_SPEED);
-                    let rest = self.integrate(start + max, Some((threshold, *hold)))?;
+                    if !self.at.stepping {
+                        let by_speed = 0.5 * self.total_mass() * REST_SPEED * REST_SPEED;
+                        self.at.threshold = kinetic.unwrap_or(by_speed);
+                    }
+                    let rest = self.integrate(start + max, Some(*hold))?;
                     ("run_until_rest", Some(rest), None)
                 }
             };
             self.stages.push(StageSummary {
-                kind,
+                kind: Cow::Borrowed(kind),
                 start_s: start,
                 end_s: self.eng.time(),
-                steps: self.eng.steps() - steps0,
+                steps: self.eng.steps() - self.at.steps0,
                 wall_s: wall0.elapsed().as_secs_f64(),
                 rest_reached,
                 placed,
             });
+            self.at = Cursor::at(self.at.stage + 1);
         }
         if self.interrupted {
             self.write_outputs(true)?;
@@ -223,17 +345,20 @@ impl<'a> Driver<'a> {
         self.eng.state.mass.iter().sum()
     }
 
-    /// Step until `t_end`, or until at rest when `rest = Some((threshold, hold))`. Returns
-    /// whether rest was reached.
-    fn integrate(&mut self, t_end: Real, rest: Option<(Real, Real)>) -> Result<bool, RunError> {
+    /// Step until `t_end`, or until at rest (kinetic energy below `self.at.threshold`) for
+    /// `hold` seconds when `hold` is given. Returns whether rest was reached.
+    fn integrate(&mut self, t_end: Real, hold: Option<Real>) -> Result<bool, RunError> {
         let dt = self.scene.timestep;
-        let stage_start = self.eng.time();
+        let stage_start = self.at.start;
         // The rest test costs a pass over the particles: do it about 20 times per hold time.
-        let check_every = rest
-            .map(|(_, hold)| ((hold / 20.0 / dt) as u64).max(1))
+        let check_every = hold
+            .map(|hold| ((hold / 20.0 / dt) as u64).max(1))
             .unwrap_or(u64::MAX);
-        let mut below_since: Option<Real> = None;
-        self.outputs()?;
+        if !self.at.stepping {
+            self.at.stepping = true;
+            self.outputs()?;
+        }
+        // A checkpoint is taken between iterations, so a resumed run enters here.
         while self.eng.time() < t_end - 0.5 * dt {
             if self
                 .opts
@@ -241,31 +366,62 @@ impl<'a> Driver<'a> {
                 .is_some_and(|f| f.load(Ordering::Relaxed))
             {
                 self.interrupted = true;
+                if self.restart.is_some() {
+                    self.checkpoint()?;
+                }
                 return Ok(false);
             }
             self.eng.step().map_err(RunError::Unstable)?;
             self.outputs()?;
-            if let Some((threshold, hold)) = rest
+            if let Some(hold) = hold
                 && self.eng.steps().is_multiple_of(check_every)
             {
                 let t = self.eng.time();
-                if self.eng.kinetic_energy() < threshold {
-                    let since = *below_since.get_or_insert(t);
+                if self.eng.kinetic_energy() < self.at.threshold {
+                    let since = *self.at.below_since.get_or_insert(t);
                     if t - since >= hold {
                         self.progress(stage_start);
                         self.done_before += t - stage_start;
                         return Ok(true);
                     }
                 } else {
-                    below_since = None;
+                    self.at.below_since = None;
                 }
             }
             if self.eng.steps().is_multiple_of(500) {
                 self.progress(stage_start);
             }
+            let t = self.eng.time();
+            if self.restart.as_mut().is_some_and(|r| r.next.due(t, dt)) {
+                self.checkpoint()?;
+            }
         }
         self.done_before += t_end - stage_start;
         Ok(false)
+    }
+
+    /// Write the checkpoint of `restart` (replacing the last one).
+    fn checkpoint(&mut self) -> Result<(), RunError> {
+        let Some(r) = &self.restart else {
+            return Ok(());
+        };
+        let ck = Checkpoint {
+            engine: self.eng.snapshot(),
+            at: self.at.clone(),
+            probes: self.probes.clone(),
+            dumps: (self.dumps.iter())
+                .map(|(d, s)| (d.frames(), s.clone()))
+                .collect(),
+            next_checkpoint: r.next.clone(),
+            stages: self.stages.clone(),
+            done_before: self.done_before,
+        };
+        crate::restart::write(&r.path, r.deck_hash, &ck).map_err(|e| {
+            RunError::Output(OutputError::Checkpoint {
+                path: r.path.clone(),
+                reason: e.to_string(),
+            })
+        })
     }
 
     /// Dumps and measures that are due now (every dump when `force`).

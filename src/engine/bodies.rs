@@ -26,7 +26,7 @@ use rayon::prelude::*;
 const PAR_BODIES: usize = 256;
 
 /// A template as a rigid body.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 struct Shape {
     /// Member centres in the principal frame, radii and mass shares.
     pos: Vec<Vec3>,
@@ -37,8 +37,9 @@ struct Shape {
     inv_moments: Vec3,
 }
 
-/// Body state (structure of arrays, indexed by body) and the member bookkeeping.
-#[derive(Clone, Debug, Default)]
+/// Body state (structure of arrays, indexed by body) and the member bookkeeping. Saved whole
+/// in checkpoints.
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct Bodies {
     shapes: Vec<Shape>,
     pub id: Vec<u64>,

@@ -14,6 +14,7 @@
 //! item independently (per pair slot or per particle) and sums in a fixed order.
 
 pub mod bodies;
+pub mod checkpoint;
 pub mod contact;
 pub mod counters;
 mod guard;

@@ -12,8 +12,9 @@ use rayon::prelude::*;
 /// Particles per parallel block of the list build.
 const BLOCK: usize = 256;
 
-/// Half neighbour lists in compressed rows, one slot per pair.
-#[derive(Clone, Default)]
+/// Half neighbour lists in compressed rows, one slot per pair. Checkpoints save the lists
+/// and history, not the binning scratch (rebuilt by every build).
+#[derive(Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct NeighborList {
     /// Pairs of particle i are slots `start[i]..start[i + 1]`.
     pub start: Vec<u32>,
@@ -25,8 +26,11 @@ pub struct NeighborList {
     /// in increasing slot order.
     pub tstart: Vec<u32>,
     pub tpair: Vec<u32>,
+    #[serde(skip)]
     cell_start: Vec<u32>,
+    #[serde(skip)]
     in_cell: Vec<u32>,
+    #[serde(skip)]
     cell_of: Vec<u32>,
 }
 

@@ -3,8 +3,8 @@
 use crate::math::{Real, Vec3};
 use crate::scene::{Template, TemplateId};
 
-/// Per-particle arrays; all have the same length.
-#[derive(Clone, Debug, Default)]
+/// Per-particle arrays; all have the same length. Saved whole in checkpoints.
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct State {
     pub id: Vec<u64>,
     pub template: Vec<TemplateId>,

@@ -21,7 +21,7 @@ pub const MESH_SLOTS: usize = 8;
 const HANDOVER_COS: Real = 0.866;
 
 /// Tangential history of one sphere-mesh contact: (wall, feature key) identify it.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MeshSlot {
     pub wall: u32,
     pub key: u64,
@@ -171,6 +171,11 @@ impl WallGeom {
     }
 
     /// Move the wall to `pose` (its pose at the time the forces are evaluated).
+    /// The pose of the last [`WallGeom::set_pose`] (saved in checkpoints).
+    pub fn pose(&self) -> Pose {
+        self.pose
+    }
+
     pub fn set_pose(&mut self, pose: Pose) {
         self.shape = self.base.moved(&pose);
         self.rot = *pose.rotation.matrix();

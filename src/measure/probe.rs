@@ -13,7 +13,7 @@ use crate::scene::{Measure, MeasureKind, Scene, WallShape};
 pub const BUILTIN_EVERY: Real = 1e-3;
 
 /// A periodic schedule in simulated time.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Schedule {
     every: Real,
     next: Real,
@@ -36,13 +36,14 @@ impl Schedule {
 }
 
 /// Watches particle 0 for its first wall impact: normal velocity after / before.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 struct Rebound {
     before: Option<Vec3>,
     in_contact: bool,
 }
 
-/// One measure during a run.
+/// One measure during a run; saved whole in checkpoints (its samples and watch state).
+#[derive(Clone, serde::Serialize, serde::Deserialize)]
 pub struct Probe {
     kind: MeasureKind,
     schedule: Option<Schedule>,

@@ -116,6 +116,10 @@ pub enum OutputError {
         what: String,
         reason: String,
     },
+    #[error("cannot write checkpoint `{}`: {reason}", path.display())]
+    Checkpoint { path: PathBuf, reason: String },
+    #[error("cannot continue dump `{}` from the checkpoint: {reason}", path.display())]
+    Resume { path: PathBuf, reason: String },
     #[error("cannot write XDMF sidecar `{}`: {reason}", path.display())]
     Sidecar { path: PathBuf, reason: String },
     #[error(
@@ -240,6 +244,56 @@ impl H5Dump {
         fields: &[DumpField],
         info: &RunInfo,
     ) -> Result<H5Dump, OutputError> {
+        Self::create_as(path, path, fields, info)
+    }
+
+    /// Continues the dump at `path` of a run resumed from a checkpoint taken after its first
+    /// `frames` frames: a new file with the same metadata and those frames copied from the
+    /// existing one (later frames are dropped: the resumed run writes them again) replaces
+    /// it. The calls are those of the original run, so the finished file is byte for byte
+    /// the uninterrupted run's. Until the rename the old file stays intact.
+    pub fn resume(
+        path: &Path,
+        fields: &[DumpField],
+        info: &RunInfo,
+        frames: usize,
+    ) -> Result<H5Dump, OutputError> {
+        let fail = |reason: String| OutputError::Resume {
+            path: path.to_owned(),
+            reason,
+        };
+        let old = hdf5::File::open(path).map_err(|e| fail(e.to_string()))?;
+        let old_frames = old.group("frames").map_err(|e| fail(e.to_string()))?;
+        let held = old_frames.len() as usize;
+        if held < frames {
+            return Err(fail(format!(
+                "it holds {held} frames, the checkpoint was taken after {frames}: it is not the dump the checkpointed run wrote (same `--out`?)"
+            )));
+        }
+        let mut tmp_name = path.as_os_str().to_owned();
+        tmp_name.push(".resume");
+        let tmp = PathBuf::from(tmp_name);
+        let mut dump = Self::create_as(&tmp, path, fields, info)?;
+        for k in 0..frames {
+            let data = old_frames
+                .group(&format!("{k:06}"))
+                .and_then(|g| FrameData::read(&g))
+                .map_err(|e| fail(format!("frame {k:06}: {e}")))?;
+            dump.write_frame(&data.view())?;
+        }
+        drop(old);
+        fs::rename(&tmp, path).map_err(|e| fail(describe(&e)))?;
+        Ok(dump)
+    }
+
+    /// Creates the HDF5 file at `file_path` for the dump known as `path` (its messages and
+    /// its sidecar, which names `path`'s file).
+    fn create_as(
+        file_path: &Path,
+        path: &Path,
+        fields: &[DumpField],
+        info: &RunInfo,
+    ) -> Result<H5Dump, OutputError> {
         let fail = |reason: String| OutputError::Create {
             path: path.to_owned(),
             reason,
@@ -253,11 +307,11 @@ impl H5Dump {
             ))
         })?;
         // std reports permission and path problems far more readably than the HDF5 stack.
-        fs::File::create(path).map_err(|e| fail(describe(&e)))?;
+        fs::File::create(file_path).map_err(|e| fail(describe(&e)))?;
         // No object modification times: the same run must give a byte-identical file.
         let file = hdf5::File::with_options()
             .with_fcpl(|p| p.obj_track_times(false))
-            .create(path)
+            .create(file_path)
             .map_err(|e| fail(e.to_string()))?;
         let frames_group = write_header(&file, info).map_err(|e| OutputError::Write {
             path: path.to_owned(),
@@ -407,6 +461,111 @@ impl H5Dump {
             path: xdmf_path.clone(),
             reason: describe(&e),
         })
+    }
+}
+
+/// A frame read back from a dump, to be copied into a resumed one. Fields the dump does not
+/// hold stay empty (they are not written either).
+struct FrameData {
+    step: u64,
+    time: f64,
+    id: Vec<u64>,
+    position: Vec<Vec3>,
+    velocity: Vec<Vec3>,
+    omega: Vec<Vec3>,
+    radius: Vec<f64>,
+    template: Vec<u16>,
+    force: Vec<Vec3>,
+    bodies: Option<BodyData>,
+}
+
+struct BodyData {
+    member_body: Vec<u64>,
+    id: Vec<u64>,
+    position: Vec<Vec3>,
+    quaternion: Vec<[f64; 4]>,
+    velocity: Vec<Vec3>,
+    omega: Vec<Vec3>,
+    template: Vec<u16>,
+    scale: Vec<f64>,
+}
+
+impl FrameData {
+    fn read(g: &hdf5::Group) -> hdf5::Result<FrameData> {
+        fn raw<T: hdf5::H5Type>(g: &hdf5::Group, name: &str) -> hdf5::Result<Vec<T>> {
+            if g.link_exists(name) {
+                g.dataset(name)?.read_raw()
+            } else {
+                Ok(Vec::new())
+            }
+        }
+        let vec3 = |name: &str| -> hdf5::Result<Vec<Vec3>> {
+            let flat: Vec<f64> = raw(g, name)?;
+            Ok(flat
+                .chunks_exact(3)
+                .map(|c| Vec3::new(c[0], c[1], c[2]))
+                .collect())
+        };
+        let count: u64 = g.attr("count")?.read_scalar()?;
+        let mut id: Vec<u64> = raw(g, "id")?;
+        if id.is_empty() {
+            // A dump without any field counts its rows by `id`'s length.
+            id = vec![0; count as usize];
+        }
+        let bodies = if g.link_exists("body") {
+            let q: Vec<f64> = raw(g, "body_quaternion")?;
+            Some(BodyData {
+                member_body: raw(g, "body")?,
+                id: raw(g, "body_id")?,
+                position: vec3("body_position")?,
+                quaternion: q
+                    .chunks_exact(4)
+                    .map(|c| [c[0], c[1], c[2], c[3]])
+                    .collect(),
+                velocity: vec3("body_velocity")?,
+                omega: vec3("body_omega")?,
+                template: raw(g, "body_template")?,
+                scale: raw(g, "body_scale")?,
+            })
+        } else {
+            None
+        };
+        Ok(FrameData {
+            step: g.attr("step")?.read_scalar()?,
+            time: g.attr("time")?.read_scalar()?,
+            id,
+            position: vec3("position")?,
+            velocity: vec3("velocity")?,
+            omega: vec3("omega")?,
+            radius: raw(g, "radius")?,
+            template: raw(g, "template")?,
+            force: vec3("force")?,
+            bodies,
+        })
+    }
+
+    fn view(&self) -> Frame<'_> {
+        Frame {
+            step: self.step,
+            time: self.time,
+            id: &self.id,
+            position: &self.position,
+            velocity: &self.velocity,
+            omega: &self.omega,
+            radius: &self.radius,
+            template: &self.template,
+            force: &self.force,
+            bodies: self.bodies.as_ref().map(|b| BodyFrame {
+                member_body: &b.member_body,
+                id: &b.id,
+                position: &b.position,
+                quaternion: &b.quaternion,
+                velocity: &b.velocity,
+                omega: &b.omega,
+                template: &b.template,
+                scale: &b.scale,
+            }),
+        }
     }
 }
 

@@ -1,14 +1,15 @@
 //! summary.json: the machine-readable result of a run (what scripts and `optimize` read).
 
 use indexmap::IndexMap;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::path::Path;
 
-/// One measure: its final value, unit and time series.
-#[derive(Clone, Debug, Serialize, Default)]
+/// One measure: its final value, unit and time series. (`Cow`: checkpoints read it back.)
+#[derive(Clone, Debug, Serialize, Deserialize, Default)]
 pub struct MeasureSummary {
     pub value: Option<f64>,
-    pub unit: &'static str,
+    pub unit: Cow<'static, str>,
     /// Spread: standard deviation over samples (or over sectors for a single repose sample).
     pub std: Option<f64>,
     /// Largest sampled value (for overlap: the study keeps it below 0.5 %).
@@ -23,7 +24,7 @@ pub struct MeasureSummary {
 impl MeasureSummary {
     pub fn new(unit: &'static str) -> Self {
         MeasureSummary {
-            unit,
+            unit: Cow::Borrowed(unit),
             ..Default::default()
         }
     }
@@ -35,10 +36,10 @@ impl MeasureSummary {
     }
 }
 
-/// How a stage ended.
-#[derive(Clone, Debug, Serialize)]
+/// How a stage ended. (`Cow`: checkpoints read it back.)
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct StageSummary {
-    pub kind: &'static str,
+    pub kind: Cow<'static, str>,
     pub start_s: f64,
     pub end_s: f64,
     pub steps: u64,

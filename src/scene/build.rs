@@ -7,8 +7,8 @@ use super::motion::{Motion, MotionKind};
 use super::plan::Plan;
 use super::registry::{self, COMMANDS};
 use super::{
-    Aabb, Amount, Dump, Insert, Material, MaterialId, Measure, Scene, Stage, Template, TemplateId,
-    TimestepSpec, Wall, WallShape,
+    Aabb, Amount, Dump, Insert, Material, MaterialId, Measure, Restart, Scene, Stage, Template,
+    TemplateId, TimestepSpec, Wall, WallShape,
 };
 use crate::deck::ast::{Command, Deck, Token, TokenKind};
 use crate::deck::diagnostic::{Diagnostic, Diagnostics, did_you_mean};
@@ -38,6 +38,7 @@ pub struct Builder<'s> {
     pub dumps: Vec<Dump>,
     pub measures: Vec<Measure>,
     pub stages: Vec<Stage>,
+    pub restart: Option<Restart>,
     pub timestep: Option<(TimestepSpec, Span)>,
     pub skin: Option<Real>,
     pub periodic: [bool; 3],
@@ -81,6 +82,7 @@ pub fn from_deck(
         dumps: Vec::new(),
         measures: Vec::new(),
         stages: Vec::new(),
+        restart: None,
         timestep: None,
         skin: None,
         contact_failed: false,
@@ -385,6 +387,7 @@ impl Builder<'_> {
             dumps: self.dumps.clone(),
             measures: self.measures.clone(),
             stages: self.stages.clone(),
+            restart: self.restart.clone(),
             timestep_spec: self
                 .timestep
                 .map(|t| t.0)

@@ -206,7 +206,7 @@ pub struct Dump {
 }
 
 /// What a measure samples.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum MeasureKind {
     /// Total kinetic energy (translation + rotation), J.
     Kinetic,
@@ -266,6 +266,16 @@ pub enum Stage {
     },
 }
 
+/// `restart every DT [file NAME]`: a checkpoint to continue the run from.
+#[derive(Clone, Debug)]
+pub struct Restart {
+    /// Seconds of simulated time between checkpoints.
+    pub every: Real,
+    /// File name relative to the output folder (the latest checkpoint replaces the last).
+    pub file: String,
+    pub span: Span,
+}
+
 /// How the time step is chosen.
 #[derive(Clone, Copy, Debug)]
 pub enum TimestepSpec {
@@ -291,6 +301,7 @@ pub struct Scene {
     pub dumps: Vec<Dump>,
     pub measures: Vec<Measure>,
     pub stages: Vec<Stage>,
+    pub restart: Option<Restart>,
     pub timestep_spec: TimestepSpec,
     /// Periodic boundaries along x, y, z (the domain's extent is the period).
     pub periodic: [bool; 3],

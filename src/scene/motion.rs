@@ -46,7 +46,7 @@ pub struct Motion {
 
 /// Where a wall is at one time, relative to its deck pose: a material point at deck position
 /// `x0` is at `rotation * (x0 - center) + center + shift`.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Pose {
     pub rotation: Rotation3<Real>,
     pub center: Vec3,

@@ -5,8 +5,8 @@ use super::args::Args;
 use super::build::Builder;
 use super::contact::PairLaw;
 use super::{
-    Aabb, Amount, Dump, DumpField, Insert, Material, Measure, MeasureKind, Region, Side, Stage,
-    Template, TimestepSpec, Wall, WallShape,
+    Aabb, Amount, Dump, DumpField, Insert, Material, Measure, MeasureKind, Region, Restart, Side,
+    Stage, Template, TimestepSpec, Wall, WallShape,
 };
 use crate::deck::ast::Command;
 use crate::deck::diagnostic::Diagnostic;
@@ -188,6 +188,14 @@ pub static COMMANDS: &[CommandSpec] = &[
         example: "measure e rebound\nmeasure pile repose center 0 0 0\nmeasure angle drum wall drum from 1 s every 0.1 s\nmeasure height bed plate plate from 1 s every 1 ms\nmeasure sieve retained screen screen every 10 ms",
         defaults: "every 1 ms, from 0; repose without `every`: once, at the end of the run.\nAlways measured as well: kinetic_energy, max_overlap_ratio, contacts.\nrebound: normal velocity after / before the first wall impact of particle 0 (watched every step).\nrepose: surface particles in `sectors` (8) angular sectors around the vertical axis through `center` (its height is the base); a line fit of surface height against radius between `fit` (0.2 0.8) of the pile radius; value = mean over sectors, std = spread over sectors.\ndrum: line fit of the free surface (highest particle per bin of one radius, bins with 3 or more particles, leaving out points closer than `margin` (0) to the wall) in the cylinder's cross-section; value = mean over samples, std = their spread.\nbed: NAME_top = mean top (z + r) of the `count` (5) highest particles above the plate, NAME_bottom = mean gap under the `count` lowest; means over samples.\nretained: mass fraction with centres above the plane (a mesh or screen: the plane through its vertices' centroid, e.g. a screen's wire mid-plane), relative to the mass at the first sample; value = the last sample, the curve is the series.\nA PNG plot of each series with two or more samples is written to the output folder.",
         build: build_measure,
+    },
+    CommandSpec {
+        name: "restart",
+        summary: "write a checkpoint during the run; `demdeck run DECK --restart FILE` continues from it with bit-identical results",
+        syntax: "restart every DT [file NAME]",
+        example: "restart every 0.5 s\nrestart every 100 ms file settle.ckpt",
+        defaults: "file restart.ckpt in the output folder. A checkpoint is written every DT of simulated time during `run` stages (to NAME.tmp, then renamed: a killed run never leaves half a checkpoint; each replaces the last) and when the run is interrupted with Ctrl-C.\nThe restarted run needs the same deck text and `--set` values (else it is refused) and the same output folder: its dumps are rewritten with the frames written up to the checkpoint, then continued.",
+        build: build_restart,
     },
     CommandSpec {
         name: "run",
@@ -1295,6 +1303,33 @@ fn build_dump(b: &mut Builder, c: &Command) {
         every,
         fields,
         file,
+        span: c.span,
+    });
+}
+
+fn build_restart(b: &mut Builder, c: &Command) {
+    let mut a = Args::new(c, &b.vars, &mut b.diags);
+    let (mut every, mut file) = (None, None);
+    while let Some(k) = a.key(&["every", "file"]) {
+        match k.node.as_str() {
+            "every" => every = a.positive(Dim::TIME, "checkpoint interval"),
+            _ => file = a.word("a file name").map(|w| w.node),
+        }
+    }
+    a.require(&["every"]);
+    a.finish();
+    if let Some(prev) = &b.restart {
+        b.diags.push(
+            Diagnostic::error("`restart` is given twice")
+                .at(c.span, "again here")
+                .also(prev.span, "first here"),
+        );
+        return;
+    }
+    let Some(every) = every else { return };
+    b.restart = Some(Restart {
+        every,
+        file: file.unwrap_or_else(|| "restart.ckpt".to_string()),
         span: c.span,
     });
 }

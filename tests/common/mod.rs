@@ -43,6 +43,7 @@ impl SceneBuilder {
                 dumps: Vec::new(),
                 measures: Vec::new(),
                 stages: Vec::new(),
+                restart: None,
                 timestep_spec: TimestepSpec::Fixed(1e-6),
                 timestep: 1e-6,
                 timestep_span: None,

@@ -1,0 +1,187 @@
+//! Checkpoint files (`restart every DT`, `demdeck run DECK --restart FILE`): the byte
+//! layout, atomic writing, and the checks that refuse another deck's or a damaged file.
+//!
+//! ```text
+//! magic     14 bytes  "demdeck-ckpt\r\n"
+//! version   u32 LE    FORMAT_VERSION
+//! deck      u64 LE    deck_hash() of the scene that wrote it
+//! length    u64 LE    payload bytes
+//! checksum  u64 LE    FNV-1a of the payload
+//! payload   MessagePack (serde, structs as maps) of the run's state: run::Checkpoint
+//! ```
+//!
+//! MessagePack writes every f64 as its 8 IEEE bytes, so values round-trip bit for bit. It is
+//! self-describing, so a saved struct may skip absent fields (`skip_serializing_if`, as
+//! summary.json wants) without breaking the decoding, as it would in postcard or bincode.
+
+use crate::deck::Diagnostic;
+use crate::scene::Scene;
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use std::io::Write;
+use std::path::Path;
+
+const MAGIC: &[u8; 14] = b"demdeck-ckpt\r\n";
+/// Bump when the payload's layout changes (a field added to a saved struct).
+pub const FORMAT_VERSION: u32 = 1;
+const HEADER: usize = MAGIC.len() + 4 + 8 + 8 + 8;
+
+/// 64-bit FNV-1a: a stable hash (std's `DefaultHasher` may change between Rust releases).
+#[derive(Clone, Copy)]
+struct Fnv(u64);
+
+impl Fnv {
+    fn new() -> Self {
+        Fnv(0xcbf2_9ce4_8422_2325)
+    }
+    fn bytes(mut self, data: &[u8]) -> Self {
+        for &b in data {
+            self.0 = (self.0 ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        self
+    }
+}
+
+impl std::fmt::Write for Fnv {
+    fn write_str(&mut self, s: &str) -> std::fmt::Result {
+        *self = self.bytes(s.as_bytes());
+        Ok(())
+    }
+}
+
+/// Identity of a scene: the deck text (includes, variables after `--set`, every resolved
+/// value) but not the path it was run by, so a deck may be restarted from another folder.
+pub fn deck_hash(scene: &Scene) -> u64 {
+    let mut s = scene.clone();
+    s.deck_path.clear();
+    let mut h = Fnv::new();
+    // Debug prints every float in its shortest exact form and maps in deck order.
+    let _ = std::fmt::Write::write_fmt(&mut h, format_args!("{s:?}"));
+    h.0
+}
+
+/// Write `value` as the checkpoint of the scene with hash `deck` at `path`: to `path.tmp`,
+/// synced, then renamed over `path`, so a crash never leaves a partial checkpoint there.
+pub fn write<T: Serialize>(path: &Path, deck: u64, value: &T) -> std::io::Result<()> {
+    let payload = rmp_serde::to_vec_named(value).map_err(std::io::Error::other)?;
+    let mut tmp_name = path.as_os_str().to_owned();
+    tmp_name.push(".tmp");
+    let tmp = Path::new(&tmp_name);
+    let mut f = std::fs::File::create(tmp)?;
+    f.write_all(MAGIC)?;
+    f.write_all(&FORMAT_VERSION.to_le_bytes())?;
+    f.write_all(&deck.to_le_bytes())?;
+    f.write_all(&(payload.len() as u64).to_le_bytes())?;
+    f.write_all(&Fnv::new().bytes(&payload).0.to_le_bytes())?;
+    f.write_all(&payload)?;
+    f.sync_all()?;
+    drop(f);
+    std::fs::rename(tmp, path)
+}
+
+/// Read the checkpoint at `path` written by the scene with hash `deck`. Every way it can
+/// be wrong is an error that says what is wrong, never a panic.
+pub fn read<T: DeserializeOwned>(path: &Path, deck: u64) -> Result<T, Diagnostic> {
+    let name = path.display();
+    let data = std::fs::read(path)
+        .map_err(|e| Diagnostic::error(format!("cannot read checkpoint `{name}`: {e}")))?;
+    let truncated = |got: usize, want: usize| {
+        Diagnostic::error(format!(
+            "checkpoint `{name}` is truncated: {got} of {want} bytes"
+        ))
+        .help("it was cut short after it was written (disk full, a partial copy); use an intact copy, or run the deck from the start")
+    };
+    if data.len() < MAGIC.len() {
+        return Err(if MAGIC.starts_with(&data) {
+            truncated(data.len(), HEADER)
+        } else {
+            not_a_checkpoint(path)
+        });
+    }
+    if &data[..MAGIC.len()] != MAGIC {
+        return Err(not_a_checkpoint(path));
+    }
+    if data.len() < HEADER {
+        return Err(truncated(data.len(), HEADER));
+    }
+    let word = |at: usize, n: usize| {
+        let mut b = [0u8; 8];
+        b[..n].copy_from_slice(&data[at..at + n]);
+        u64::from_le_bytes(b)
+    };
+    let version = word(MAGIC.len(), 4);
+    if version != u64::from(FORMAT_VERSION) {
+        return Err(Diagnostic::error(format!(
+            "checkpoint `{name}` has format version {version}; this demdeck reads version {FORMAT_VERSION}"
+        ))
+        .help("continue it with the demdeck that wrote it, or run the deck from the start"));
+    }
+    if word(MAGIC.len() + 4, 8) != deck {
+        return Err(Diagnostic::error(format!(
+            "checkpoint `{name}` was written by a different deck"
+        ))
+        .help(
+            "a run continues only with the deck text and `--set` values that wrote its checkpoint",
+        ));
+    }
+    let len = word(MAGIC.len() + 12, 8);
+    let payload = &data[HEADER..];
+    if (payload.len() as u64) < len {
+        return Err(truncated(data.len(), HEADER + len as usize));
+    }
+    let corrupt = |why: String| {
+        Diagnostic::error(format!("checkpoint `{name}` is corrupt: {why}"))
+            .help("use an intact copy, or run the deck from the start")
+    };
+    if payload.len() as u64 > len {
+        return Err(corrupt(format!(
+            "{} bytes after its end",
+            payload.len() as u64 - len
+        )));
+    }
+    if Fnv::new().bytes(payload).0 != word(MAGIC.len() + 20, 8) {
+        return Err(corrupt("checksum mismatch".into()));
+    }
+    rmp_serde::from_slice(payload).map_err(|e| corrupt(e.to_string()))
+}
+
+fn not_a_checkpoint(path: &Path) -> Diagnostic {
+    Diagnostic::error(format!(
+        "`{}` is not a demdeck checkpoint",
+        path.display()
+    ))
+    .help("`--restart` takes the file a deck's `restart every DT [file NAME]` writes (default restart.ckpt in the output folder)")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tmp(name: &str) -> std::path::PathBuf {
+        std::env::temp_dir().join(format!("demdeck-restart-{name}-{}", std::process::id()))
+    }
+
+    #[test]
+    fn floats_round_trip_bit_for_bit_and_damage_is_named() {
+        let p = tmp("roundtrip");
+        let v = vec![0.1_f64, -0.0, f64::MIN_POSITIVE / 3.0, f64::NAN, 1e300];
+        write(&p, 7, &v).unwrap();
+        let back: Vec<f64> = read(&p, 7).unwrap();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&back), bits(&v));
+        let msg = |r: Result<Vec<f64>, Diagnostic>| r.err().unwrap().message;
+        assert!(msg(read(&p, 8)).contains("was written by a different deck"));
+        let mut data = std::fs::read(&p).unwrap();
+        let n = data.len();
+        data[n - 1] ^= 1;
+        std::fs::write(&p, &data).unwrap();
+        assert!(msg(read(&p, 7)).ends_with("is corrupt: checksum mismatch"));
+        std::fs::write(&p, &data[..n - 3]).unwrap();
+        assert!(msg(read(&p, 7)).contains(&format!("is truncated: {} of {n} bytes", n - 3)));
+        std::fs::write(&p, &data[..5]).unwrap();
+        assert!(msg(read(&p, 7)).contains("is truncated: 5 of"));
+        std::fs::write(&p, b"hello world, not a checkpoint").unwrap();
+        assert!(msg(read(&p, 7)).ends_with("is not a demdeck checkpoint"));
+        let _ = std::fs::remove_file(&p);
+    }
+}
