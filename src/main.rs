@@ -189,6 +189,20 @@ fn main() -> ExitCode {
                             "interrupted at t = {:.6} s: outputs written, summary marked `interrupted`",
                             summary.sim_time_s
                         );
+                        if let Some(r) = &built.scene.restart {
+                            let sets: String = (set.iter())
+                                .map(|s| match s.contains(' ') {
+                                    true => format!(" --set \"{s}\""),
+                                    false => format!(" --set {s}"),
+                                })
+                                .collect();
+                            eprintln!(
+                                "checkpoint written; continue with: demdeck run {}{sets} --out {} --restart {}",
+                                deck.display(),
+                                out.display(),
+                                out.join(&r.file).display()
+                            );
+                        }
                         return ExitCode::from(EXIT_INTERRUPTED);
                     }
                     ExitCode::SUCCESS

@@ -239,6 +239,13 @@ impl<'a> Driver<'a> {
                 if let Some(r) = &mut restart {
                     r.next = ck.next_checkpoint;
                 }
+                if opts.progress != Progress::Quiet {
+                    eprintln!(
+                        "continuing from the checkpoint at t = {:.6} s (step {})",
+                        eng.time(),
+                        eng.steps()
+                    );
+                }
                 (probes, at, stages, done_before) = (ck.probes, ck.at, ck.stages, ck.done_before);
             }
         }

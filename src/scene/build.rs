@@ -650,6 +650,19 @@ fn validate(scene: &Scene, check_pairs: bool) -> (Diagnostics, Diagnostics) {
             .help("ask for fewer particles, or run on a machine with more memory"),
         );
     }
+    if let Some(r) = &scene.restart
+        && let Some(d) = scene.dumps.iter().find(|d| d.file == r.file)
+    {
+        errors.push(
+            Diagnostic::error(format!(
+                "the checkpoint file `{}` is also the file of dump `{}`",
+                r.file, d.name
+            ))
+            .at(r.span, "checkpoint written here")
+            .also(d.span, "dump written here")
+            .help("give the restart another `file NAME`"),
+        );
+    }
     (errors, warnings)
 }
 

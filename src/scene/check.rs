@@ -362,6 +362,13 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
             f.join(" ")
         );
     }
+    if let Some(r) = &scene.restart {
+        let _ = writeln!(
+            o,
+            "  checkpoint -> {} every {} s (and on Ctrl-C); continue with --restart",
+            r.file, r.every
+        );
+    }
     let _ = writeln!(
         o,
         "  measures: kinetic_energy, max_overlap_ratio, contacts (built in, every 1 ms)"
