@@ -3,9 +3,12 @@
 //! for byte, and its summary.json measures; a checkpoint of another deck, of other `--set`
 //! values, or a damaged one is refused with exit code 2 before any output is touched.
 
+use demdeck::engine::Engine;
+use demdeck::run::{self, Progress, RunOptions};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::OnceLock;
+use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 /// Friction and rolling friction, a vibrating floor, a rotating cup, a mesh screen, two
@@ -220,6 +223,74 @@ fn ctrl_c_writes_a_checkpoint_and_the_continued_run_is_identical() {
     let (code, err) = run(&r.deck, &out, &restart_from(&out.join("ck.bin")));
     assert_eq!(code, Some(0), "restart failed: {err}");
     assert_same_as(&out, &r.out, "bed");
+}
+
+#[test]
+fn interrupted_right_after_an_insertion_the_continued_run_is_identical() {
+    // Set before the run: it stops at the first step of the first `run` stage, just after
+    // the insertion (lists not yet rebuilt, forces not yet evaluated).
+    static STOP: AtomicBool = AtomicBool::new(true);
+    let r = spheres();
+    let out = tmp("spheres-at-insert");
+    let scene = demdeck::scene::load(&r.deck, &[]).1.ok().unwrap().scene;
+    let opts = RunOptions {
+        out_dir: out.clone(),
+        threads: 1,
+        progress: Progress::Quiet,
+        interrupt: Some(&STOP),
+        resume: None,
+    };
+    let s = run::execute(&scene, &opts).unwrap();
+    assert!(s.interrupted && s.steps == 0, "stopped at step {}", s.steps);
+    let opts = RunOptions {
+        interrupt: None,
+        resume: Some(out.join("ck.bin")),
+        ..opts
+    };
+    let s = run::execute(&scene, &opts).unwrap();
+    s.write(&out.join("summary.json")).unwrap();
+    assert_same_as(&out, &r.out, "bed");
+}
+
+#[test]
+fn an_engine_restored_just_after_an_insertion_steps_bit_for_bit_as_the_original() {
+    let r = spheres();
+    let scene = demdeck::scene::load(&r.deck, &[]).1.ok().unwrap().scene;
+    let plan = demdeck::scene::plan::Plan::from_scene(&scene);
+    let mut a = Engine::new(&scene, &plan);
+    a.insert(0).unwrap();
+    for _ in 0..2000 {
+        a.step().unwrap();
+    }
+    // The lists now lag behind the second insertion until the next step rebuilds them.
+    a.insert(1).unwrap();
+    let file = tmp("engine").join("engine.ckpt");
+    demdeck::restart::write(&file, 1, &a.snapshot()).unwrap();
+    let mut b = Engine::new(&scene, &plan);
+    b.restore(demdeck::restart::read(&file, 1).unwrap())
+        .unwrap();
+    for _ in 0..3000 {
+        a.step().unwrap();
+        b.step().unwrap();
+    }
+    let bits = |e: &Engine| {
+        let s = &e.state;
+        let v3 = |v: &[demdeck::math::Vec3]| {
+            v.iter()
+                .flat_map(|x| x.iter().map(|c| c.to_bits()))
+                .collect::<Vec<_>>()
+        };
+        (
+            s.id.clone(),
+            v3(&s.x),
+            v3(&s.v),
+            v3(&s.w),
+            v3(&s.f),
+            e.steps(),
+            e.contact_count(),
+        )
+    };
+    assert!(bits(&a) == bits(&b), "the restored engine diverged");
 }
 
 #[test]

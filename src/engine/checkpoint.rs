@@ -93,7 +93,8 @@ impl Engine<'_> {
     /// a snapshot whose array sizes do not fit this scene, so a bad one cannot panic later.
     pub fn restore(&mut self, s: EngineState) -> Result<(), String> {
         let n = s.state.len();
-        let nl_ok = s.nl.start.is_empty() || s.nl.start.len() == n + 1;
+        // Lists lag behind an insertion until the next build (`need_rebuild`).
+        let nl_ok = s.nl.start.len() == n + 1 || (s.need_rebuild && s.nl.start.len() <= n + 1);
         let fits = s.walls.len() == self.walls.len()
             && s.x_build.len() == n
             && s.wall_touch.len() == n
