@@ -373,9 +373,7 @@ impl<'a> Driver<'a> {
                 .is_some_and(|f| f.load(Ordering::Relaxed))
             {
                 self.interrupted = true;
-                if self.restart.is_some() {
-                    self.checkpoint()?;
-                }
+                self.checkpoint()?;
                 return Ok(false);
             }
             self.eng.step().map_err(RunError::Unstable)?;
@@ -407,8 +405,8 @@ impl<'a> Driver<'a> {
         Ok(false)
     }
 
-    /// Write the checkpoint of `restart` (replacing the last one).
-    fn checkpoint(&mut self) -> Result<(), RunError> {
+    /// Write the checkpoint of `restart` (replacing the last one), if the deck has one.
+    fn checkpoint(&self) -> Result<(), RunError> {
         let Some(r) = &self.restart else {
             return Ok(());
         };

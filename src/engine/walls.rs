@@ -170,12 +170,12 @@ impl WallGeom {
         }
     }
 
-    /// Move the wall to `pose` (its pose at the time the forces are evaluated).
     /// The pose of the last [`WallGeom::set_pose`] (saved in checkpoints).
     pub fn pose(&self) -> Pose {
         self.pose
     }
 
+    /// Move the wall to `pose` (its pose at the time the forces are evaluated).
     pub fn set_pose(&mut self, pose: Pose) {
         self.shape = self.base.moved(&pose);
         self.rot = *pose.rotation.matrix();

@@ -262,6 +262,11 @@ impl H5Dump {
             path: path.to_owned(),
             reason,
         };
+        if !path.is_file() {
+            return Err(fail(
+                "it does not exist: continue in the `--out` folder of the run that wrote the checkpoint".into(),
+            ));
+        }
         let old = hdf5::File::open(path).map_err(|e| fail(e.to_string()))?;
         let old_frames = old.group("frames").map_err(|e| fail(e.to_string()))?;
         let held = old_frames.len() as usize;
