@@ -85,7 +85,7 @@ pub fn read<T: DeserializeOwned>(path: &Path, deck: u64) -> Result<T, Diagnostic
     let name = path.display();
     let data = std::fs::read(path)
         .map_err(|e| Diagnostic::error(format!("cannot read checkpoint `{name}`: {e}")))?;
-    let truncated = |got: usize, want: usize| {
+    let truncated = |got: usize, want: u64| {
         Diagnostic::error(format!(
             "checkpoint `{name}` is truncated: {got} of {want} bytes"
         ))
@@ -93,7 +93,7 @@ pub fn read<T: DeserializeOwned>(path: &Path, deck: u64) -> Result<T, Diagnostic
     };
     if data.len() < MAGIC.len() {
         return Err(if MAGIC.starts_with(&data) {
-            truncated(data.len(), HEADER)
+            truncated(data.len(), HEADER as u64)
         } else {
             not_a_checkpoint(path)
         });
@@ -102,7 +102,7 @@ pub fn read<T: DeserializeOwned>(path: &Path, deck: u64) -> Result<T, Diagnostic
         return Err(not_a_checkpoint(path));
     }
     if data.len() < HEADER {
-        return Err(truncated(data.len(), HEADER));
+        return Err(truncated(data.len(), HEADER as u64));
     }
     let word = |at: usize, n: usize| {
         let mut b = [0u8; 8];
@@ -127,7 +127,7 @@ pub fn read<T: DeserializeOwned>(path: &Path, deck: u64) -> Result<T, Diagnostic
     let len = word(MAGIC.len() + 12, 8);
     let payload = &data[HEADER..];
     if (payload.len() as u64) < len {
-        return Err(truncated(data.len(), HEADER + len as usize));
+        return Err(truncated(data.len(), len.saturating_add(HEADER as u64)));
     }
     let corrupt = |why: String| {
         Diagnostic::error(format!("checkpoint `{name}` is corrupt: {why}"))
@@ -142,7 +142,11 @@ pub fn read<T: DeserializeOwned>(path: &Path, deck: u64) -> Result<T, Diagnostic
     if Fnv::new().bytes(payload).0 != word(MAGIC.len() + 20, 8) {
         return Err(corrupt("checksum mismatch".into()));
     }
-    rmp_serde::from_slice(payload).map_err(|e| corrupt(e.to_string()))
+    // Intact bytes that do not decode come from a demdeck whose saved structs differ.
+    rmp_serde::from_slice(payload).map_err(|e| {
+        Diagnostic::error(format!("checkpoint `{name}` cannot be decoded: {e}"))
+            .help("it was written by another build of demdeck (bump FORMAT_VERSION when a saved struct changes); continue it with that build, or run the deck from the start")
+    })
 }
 
 fn not_a_checkpoint(path: &Path) -> Diagnostic {
