@@ -48,6 +48,10 @@ enum Command {
         /// No progress output.
         #[arg(long)]
         quiet: bool,
+        /// Continue from a checkpoint written by the deck's `restart` (same deck, same --set,
+        /// same --out): the results are bit-identical to an uninterrupted run.
+        #[arg(long, value_name = "FILE")]
+        restart: Option<PathBuf>,
     },
     /// Check a deck without running it: print every problem, or the resolved scene and plan.
     Check {
@@ -127,6 +131,7 @@ fn main() -> ExitCode {
             threads,
             set,
             quiet,
+            restart,
         } => {
             let out = out.unwrap_or_else(|| default_out(&deck));
             let (sources, built) = scene::load(&deck, &set);
@@ -153,6 +158,7 @@ fn main() -> ExitCode {
                 threads: threads.max(1),
                 progress,
                 interrupt: Some(&INTERRUPT),
+                resume: restart,
             };
             match run::execute(&built.scene, &opts) {
                 Ok(summary) => {
@@ -183,6 +189,20 @@ fn main() -> ExitCode {
                             "interrupted at t = {:.6} s: outputs written, summary marked `interrupted`",
                             summary.sim_time_s
                         );
+                        if let Some(r) = &built.scene.restart {
+                            let sets: String = (set.iter())
+                                .map(|s| match s.contains(' ') {
+                                    true => format!(" --set \"{s}\""),
+                                    false => format!(" --set {s}"),
+                                })
+                                .collect();
+                            eprintln!(
+                                "checkpoint written; continue with: demdeck run {}{sets} --out {} --restart {}",
+                                deck.display(),
+                                out.display(),
+                                out.join(&r.file).display()
+                            );
+                        }
                         return ExitCode::from(EXIT_INTERRUPTED);
                     }
                     ExitCode::SUCCESS
@@ -191,6 +211,10 @@ fn main() -> ExitCode {
                 Err(RunError::Unstable(d)) => {
                     eprint!("{}", d.render(&sources, std::io::stderr().is_terminal()));
                     ExitCode::from(EXIT_UNSTABLE)
+                }
+                Err(RunError::Restart(d)) => {
+                    eprint!("{}", d.render(&sources, std::io::stderr().is_terminal()));
+                    ExitCode::from(EXIT_BAD_DECK)
                 }
                 Err(RunError::Output(e)) => {
                     eprintln!("error: {e}");
@@ -226,7 +250,9 @@ fn help(topic: Option<&str>) -> ExitCode {
     match topic {
         None => {
             println!("demdeck - DEM simulations driven by .deck files\n");
-            println!("Usage: demdeck run DECK [--out DIR] [--threads N] [--set NAME=VALUE]...");
+            println!(
+                "Usage: demdeck run DECK [--out DIR] [--threads N] [--set NAME=VALUE]... [--restart FILE]"
+            );
             println!("       demdeck check DECK [--set NAME=VALUE]...");
             println!("       demdeck liggghts DECK [-o DIR] [--set NAME=VALUE]...");
             println!("       demdeck help COMMAND | units\n");

@@ -7,8 +7,8 @@ use super::motion::{Motion, MotionKind};
 use super::plan::Plan;
 use super::registry::{self, COMMANDS};
 use super::{
-    Aabb, Amount, Dump, Insert, Material, MaterialId, Measure, Scene, Stage, Template, TemplateId,
-    TimestepSpec, Wall, WallShape,
+    Aabb, Amount, Dump, Insert, Material, MaterialId, Measure, Restart, Scene, Stage, Template,
+    TemplateId, TimestepSpec, Wall, WallShape,
 };
 use crate::deck::ast::{Command, Deck, Token, TokenKind};
 use crate::deck::diagnostic::{Diagnostic, Diagnostics, did_you_mean};
@@ -38,6 +38,7 @@ pub struct Builder<'s> {
     pub dumps: Vec<Dump>,
     pub measures: Vec<Measure>,
     pub stages: Vec<Stage>,
+    pub restart: Option<Restart>,
     pub timestep: Option<(TimestepSpec, Span)>,
     pub skin: Option<Real>,
     pub periodic: [bool; 3],
@@ -81,6 +82,7 @@ pub fn from_deck(
         dumps: Vec::new(),
         measures: Vec::new(),
         stages: Vec::new(),
+        restart: None,
         timestep: None,
         skin: None,
         contact_failed: false,
@@ -385,6 +387,7 @@ impl Builder<'_> {
             dumps: self.dumps.clone(),
             measures: self.measures.clone(),
             stages: self.stages.clone(),
+            restart: self.restart.clone(),
             timestep_spec: self
                 .timestep
                 .map(|t| t.0)
@@ -645,6 +648,19 @@ fn validate(scene: &Scene, check_pairs: bool) -> (Diagnostics, Diagnostics) {
                 avail / GIB
             ))
             .help("ask for fewer particles, or run on a machine with more memory"),
+        );
+    }
+    if let Some(r) = &scene.restart
+        && let Some(d) = scene.dumps.iter().find(|d| d.file == r.file)
+    {
+        errors.push(
+            Diagnostic::error(format!(
+                "the checkpoint file `{}` is also the file of dump `{}`",
+                r.file, d.name
+            ))
+            .at(r.span, "checkpoint written here")
+            .also(d.span, "dump written here")
+            .help("give the restart another `file NAME`"),
         );
     }
     (errors, warnings)
