@@ -140,7 +140,11 @@ pub enum OutputError {
 pub struct H5Dump {
     file: hdf5::File,
     frames_group: hdf5::Group,
+    /// The dump as messages and the sidecar name it.
     path: PathBuf,
+    /// Where its bytes are now: `path`, or the temporary file of a resumed dump until it
+    /// replaces `path` (the disk reservation must write there, not into the old dump).
+    file_path: PathBuf,
     fields: Vec<DumpField>,
     /// Sidecar path, `None` when `position` is not dumped.
     xdmf_path: Option<PathBuf>,
@@ -329,6 +333,7 @@ impl H5Dump {
         }
         drop(old);
         fs::rename(&tmp, path).map_err(|e| fail(describe(&e)))?;
+        dump.file_path = path.to_owned();
         Ok(dump)
     }
 
@@ -375,6 +380,7 @@ impl H5Dump {
             file,
             frames_group,
             path: path.to_owned(),
+            file_path: file_path.to_owned(),
             fields: fields.to_vec(),
             xdmf_path,
             h5_name,
@@ -425,7 +431,7 @@ impl H5Dump {
 
     /// The dump opened for plain writes beside HDF5, if it is a regular file (not a device).
     fn open_plain(&self) -> io::Result<Option<fs::File>> {
-        let f = fs::OpenOptions::new().write(true).open(&self.path)?;
+        let f = fs::OpenOptions::new().write(true).open(&self.file_path)?;
         Ok(f.metadata()?.is_file().then_some(f))
     }
 
