@@ -69,9 +69,10 @@ fn pour(
     })
 }
 
-/// 1 and 2 threads, bit for bit; the 2-thread run must take the parallel force passes
-/// (two per step) on top of the parallel first half-kick.
-fn same_with_one_and_two_threads(count: usize, steps: usize) {
+/// 1 and 2 threads, bit for bit; the 2-thread run must split `passes` passes per step
+/// across threads (the first half-kick; from `ZONED_FROM` particles also the two zoned
+/// force passes).
+fn same_with_one_and_two_threads(count: usize, steps: usize, passes: u64) {
     let (x1, v1, w1, p1, c1) = pour(1, count, steps);
     let (x2, v2, w2, p2, c2) = pour(2, count, steps);
     println!(
@@ -81,8 +82,8 @@ fn same_with_one_and_two_threads(count: usize, steps: usize) {
     assert_eq!(x1.len(), count);
     assert_eq!(p1, 0);
     assert!(
-        p2 >= 3 * steps as u64,
-        "the parallel force path must run at 2 threads"
+        p2 >= passes * steps as u64,
+        "the 2-thread run split only {p2} passes"
     );
     assert!(c1 > 10 * steps, "the pour must collide");
     assert_eq!(c1, c2);
@@ -98,11 +99,16 @@ fn same_with_one_and_two_threads(count: usize, steps: usize) {
 
 #[test]
 fn one_and_two_threads_give_bit_identical_trajectories() {
-    same_with_one_and_two_threads(2000, 3000);
+    same_with_one_and_two_threads(2000, 3000, 1);
 }
 
-/// Above `REORDER_FROM` particles the rows are re-sorted at every neighbour build.
+/// From `ZONED_FROM` particles the rows are re-sorted at every neighbour build and the
+/// force pass runs zoned, in parallel at 2 threads.
 #[test]
-fn reordered_scenes_are_bit_identical_with_one_and_two_threads() {
-    same_with_one_and_two_threads(demdeck::engine::REORDER_FROM + 500, 600);
+fn reordered_zoned_scenes_are_bit_identical_with_one_and_two_threads() {
+    assert_eq!(
+        demdeck::engine::REORDER_FROM,
+        demdeck::engine::neighbor::ZONED_FROM
+    );
+    same_with_one_and_two_threads(demdeck::engine::REORDER_FROM + 500, 600, 3);
 }

@@ -52,7 +52,7 @@ impl Engine<'_> {
             removal: _,
             n_facets: _,
             nl,
-            slot_forces: _,
+            cross_forces: _,
             wall_hist,
             has_mesh: _,
             mesh_slots: _,

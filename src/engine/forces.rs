@@ -1,15 +1,16 @@
 //! The force evaluation of a step, fused per particle: pair contacts over the half lists,
 //! walls, gravity and, for spheres, the closing half kick of velocity Verlet.
 //!
-//! Serial (one thread, or too few particles to split): one pass in index order. Row i's
-//! pairs (partners j > i) add to i's own sum and scatter into f[j]. When row i is reached
-//! every row below it is done, so f[i] already holds all terms where i is the j side, and
-//! i is finished at once: walls, gravity, kick. Kicking in place is safe because only rows
-//! up to i read i's state.
-//! Parallel: pass 1 over blocks of rows writes each slot's j-side force to a buffer and the
-//! row's own sum to f[i]; pass 2 per particle adds its j-side slots in slot order and
-//! finishes it. Both compute f[i] = (j-side terms in slot order) + (own terms in slot
-//! order) with the same operations, so any thread count gives the same bits.
+//! Serial (below `ZONED_FROM` particles): one pass in index order. Row i's pairs
+//! (partners j > i) add to i's own sum and scatter into f[j]. When row i is reached every
+//! row below it is done, so f[i] already holds all terms where i is the j side, and i is
+//! finished at once: walls, gravity, kick. Kicking in place is safe because only rows up
+//! to i read i's state.
+//! Zoned (from `ZONED_FROM` particles, which are then in cell order): the particles form
+//! a fixed number of zones of consecutive indices. Pass 1 runs the zones in parallel as
+//! above, except that the j-side terms of pairs reaching into a later zone go to a cross
+//! buffer; pass 2 per particle adds its cross terms (in slot order) and finishes it. The
+//! zones depend on the particle count only, so any thread count gives the same bits.
 
 use super::contact::{self, PairForce, Side};
 use super::integrate;
@@ -21,12 +22,8 @@ use crate::math::{Real, Vec3};
 use crate::scene::plan::Plan;
 use rayon::prelude::*;
 
-/// Rows per parallel task of pass 1.
-const ROWS: usize = 256;
 /// Particles per parallel task of pass 2.
 const PARTICLES: usize = 512;
-/// Below this many particles the serial pass wins even with several threads.
-pub const SERIAL_BELOW: usize = 1500;
 
 /// Contacts counted and the most overlapping one (`at`: the particle, for a pair the
 /// lower index).
@@ -104,8 +101,8 @@ pub struct Arrays<'a> {
     pub wall_hist: &'a mut [Vec3],
     pub mesh_hist: &'a mut [MeshSlot],
     pub wall_touch: &'a mut [bool],
-    /// j-side buffer of the parallel passes (resized there).
-    pub slots: &'a mut Vec<SlotForce>,
+    /// Cross buffer of the zoned passes (resized there).
+    pub cross: &'a mut Vec<SlotForce>,
 }
 
 /// What a pass found: pair and wall contacts, and the first particle whose kicked state is
@@ -131,16 +128,16 @@ struct Consts<'a> {
 
 /// Evaluate all forces into `state.f`/`state.torque` (and kick, with `pass.kick`).
 pub fn run<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) -> Outcome {
-    let n = a.state.len();
-    if n >= SERIAL_BELOW && rayon::current_num_threads() > 1 {
+    if a.nl.zones.len() > 2 && rayon::current_num_threads() > 1 {
         parallel::<T, R, P>(c, a)
     } else {
-        serial::<T, R, P>(c, a)
+        sequential::<T, R, P>(c, a)
     }
 }
 
-/// Row i of the half lists: the pairs (i, j > i) that touch. Returns i's own force and
-/// torque sums; `jside(slot within the row, j, force)` takes each touching pair's force.
+/// Slots `pj`/`hist` of row i of the half lists: the pairs (i, j > i) that touch. Adds
+/// i's own terms to `own` (force, torque sums, continued in slot order across calls);
+/// `jside(slot within pj, j, force)` takes each touching pair's force.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn row<const T: bool, const R: bool, const P: bool>(
@@ -151,8 +148,9 @@ fn row<const T: bool, const R: bool, const P: bool>(
     pj: &[u32],
     hist: &mut [Vec3],
     worst: &mut Worst,
+    own: &mut (Vec3, Vec3),
     mut jside: impl FnMut(usize, usize, &PairForce),
-) -> (Vec3, Vec3) {
+) {
     let (xi, ti) = (k.x[i], k.template[i]);
     let a = Side {
         v: v[i],
@@ -160,7 +158,6 @@ fn row<const T: bool, const R: bool, const P: bool>(
         r: k.radius[i],
         inv_inertia: k.inv_inertia[i],
     };
-    let (mut fs, mut ts) = (Vec3::zeros(), Vec3::zeros());
     for (s, (&j, h)) in pj.iter().zip(hist.iter_mut()).enumerate() {
         let j = j as usize;
         let mut d = xi - k.x[j];
@@ -186,15 +183,19 @@ fn row<const T: bool, const R: bool, const P: bool>(
             inv_inertia: k.inv_inertia[j],
         };
         let (delta, pf) = contact::pair_force::<T, R>(p, d, dist2, &a, &b, h, c.hist_dt, c.plan.dt);
-        fs += pf.f;
-        ts += pf.ti;
+        own.0 += pf.f;
+        own.1 += pf.ti;
         jside(s, j, &pf);
         worst.add(delta, 2.0 * a.r.min(b.r), i);
     }
-    (fs, ts)
 }
 
-fn serial<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) -> Outcome {
+/// All zones in order, each particle finished right after its row: when row i is reached,
+/// the rows of its zone below it have scattered into f[i] and the earlier zones have
+/// written its cross terms, so f[i] is complete. The sums are those of [`parallel`].
+fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) -> Outcome {
+    let nl = &mut *a.nl;
+    a.cross.resize(nl.cin.len(), SlotForce::default());
     let State {
         x,
         v,
@@ -216,30 +217,58 @@ fn serial<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) -> O
         inv_mass,
         inv_inertia,
     };
-    let nl = &mut *a.nl;
     f.fill(Vec3::zeros());
     torque.fill(Vec3::zeros());
+    let (nf, ms) = (c.n_facets, c.mesh_slots);
     let (mut pairs, mut walls, mut bad) = (Worst::NONE, Worst::NONE, None);
     for i in 0..x.len() {
-        let slots = nl.start[i] as usize..nl.start[i + 1] as usize;
-        let (fs, ts) = row::<T, R, P>(
+        let (inside, beyond) = (
+            nl.start[i] as usize..nl.split[i] as usize,
+            nl.split[i] as usize..nl.start[i + 1] as usize,
+        );
+        let mut own = (Vec3::zeros(), Vec3::zeros());
+        let (hi, hb) = nl.hist[inside.start..beyond.end].split_at_mut(inside.len());
+        row::<T, R, P>(
             c,
             &k,
             (v, w),
             i,
-            &nl.pj[slots.clone()],
-            &mut nl.hist[slots],
+            &nl.pj[inside],
+            hi,
             &mut pairs,
+            &mut own,
             |_, j, pf| {
                 f[j] -= pf.f;
                 torque[j] += pf.tj;
             },
         );
-        f[i] += fs;
-        torque[i] += ts;
+        let e = nl.cross0[i] as usize;
+        let out = &mut a.cross[e..e + beyond.len()];
+        out.fill(SlotForce::default());
+        row::<T, R, P>(
+            c,
+            &k,
+            (v, w),
+            i,
+            &nl.pj[beyond],
+            hb,
+            &mut pairs,
+            &mut own,
+            |s, _, pf| {
+                out[s] = SlotForce { f: pf.f, t: pf.tj };
+            },
+        );
+        f[i] += own.0;
+        torque[i] += own.1;
+        let (fx, tx) = cross_terms(
+            &a.cross,
+            &nl.cin[nl.cin0[i] as usize..nl.cin0[i + 1] as usize],
+        );
+        f[i] = fx + f[i];
+        torque[i] = tx + torque[i];
         let rows = (
-            &mut a.wall_hist[i * c.n_facets..(i + 1) * c.n_facets],
-            &mut a.mesh_hist[i * c.mesh_slots..(i + 1) * c.mesh_slots],
+            &mut a.wall_hist[i * nf..(i + 1) * nf],
+            &mut a.mesh_hist[i * ms..(i + 1) * ms],
         );
         let body = (&mut v[i], &mut w[i], &mut f[i], &mut torque[i]);
         if finish::<T, R>(c, &k, i, body, rows, &mut a.wall_touch[i], &mut walls) && bad.is_none() {
@@ -254,10 +283,22 @@ fn serial<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) -> O
     }
 }
 
+/// The j-side force and torque of a particle's cross entries, summed in entry order.
+#[inline(always)]
+fn cross_terms(cross: &[SlotForce], entries: &[u32]) -> (Vec3, Vec3) {
+    let (mut fs, mut ts) = (Vec3::zeros(), Vec3::zeros());
+    for &e in entries {
+        let o = &cross[e as usize];
+        fs -= o.f;
+        ts += o.t;
+    }
+    (fs, ts)
+}
+
+/// Pass 1 over the zones in parallel, pass 2 over chunks of particles in parallel.
 fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) -> Outcome {
     let nl = &mut *a.nl;
-    let n = a.state.len();
-    a.slots.resize(nl.n_pairs(), SlotForce::default());
+    a.cross.resize(nl.cin.len(), SlotForce::default());
     let State {
         x,
         v,
@@ -279,71 +320,117 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
         inv_mass,
         inv_inertia,
     };
-    // Pass 1: blocks of rows, each with its own slices of the slot arrays.
-    let (start, pj) = (&nl.start, &nl.pj);
-    let mut tasks = Vec::with_capacity(n.div_ceil(ROWS));
-    let (mut hist, mut out) = (&mut nl.hist[..], &mut a.slots[..]);
-    for ((f, t), b) in f.chunks_mut(ROWS).zip(torque.chunks_mut(ROWS)).zip(0..) {
-        let i0 = b * ROWS;
-        let len = (start[i0 + f.len()] - start[i0]) as usize;
-        let (h, hr) = std::mem::take(&mut hist).split_at_mut(len);
-        let (o, or) = std::mem::take(&mut out).split_at_mut(len);
-        (hist, out) = (hr, or);
-        tasks.push((i0, f, t, h, o));
+    f.fill(Vec3::zeros());
+    torque.fill(Vec3::zeros());
+    // Pass 1: each zone with its own slices of the forces, the history and the buffer.
+    let (start, split, pj, cross0) = (&nl.start, &nl.split, &nl.pj, &nl.cross0);
+    let mut tasks = Vec::with_capacity(nl.zones.len() - 1);
+    let (mut fr, mut tr, mut hr, mut cr) = (
+        &mut f[..],
+        &mut torque[..],
+        &mut nl.hist[..],
+        &mut a.cross[..],
+    );
+    for z in nl.zones.windows(2) {
+        let (z0, z1) = (z[0] as usize, z[1] as usize);
+        let (fz, rest) = std::mem::take(&mut fr).split_at_mut(z1 - z0);
+        fr = rest;
+        let (tz, rest) = std::mem::take(&mut tr).split_at_mut(z1 - z0);
+        tr = rest;
+        let (hz, rest) = std::mem::take(&mut hr).split_at_mut((start[z1] - start[z0]) as usize);
+        hr = rest;
+        let (cz, rest) = std::mem::take(&mut cr).split_at_mut((cross0[z1] - cross0[z0]) as usize);
+        cr = rest;
+        tasks.push((z0, z1, fz, tz, hz, cz));
     }
     let (vr, wr) = (&*v, &*w);
+    let zone = |(z0, z1, f, t, h, out): (
+        usize,
+        usize,
+        &mut [Vec3],
+        &mut [Vec3],
+        &mut [Vec3],
+        &mut [SlotForce],
+    )| {
+        let mut worst = Worst::NONE;
+        let (s0, e0) = (start[z0] as usize, cross0[z0] as usize);
+        for i in z0..z1 {
+            let (inside, beyond) = (
+                start[i] as usize..split[i] as usize,
+                split[i] as usize..start[i + 1] as usize,
+            );
+            let mut own = (Vec3::zeros(), Vec3::zeros());
+            let (hi, hb) = h[inside.start - s0..beyond.end - s0].split_at_mut(inside.len());
+            row::<T, R, P>(
+                c,
+                &k,
+                (vr, wr),
+                i,
+                &pj[inside],
+                hi,
+                &mut worst,
+                &mut own,
+                |_, j, pf| {
+                    f[j - z0] -= pf.f;
+                    t[j - z0] += pf.tj;
+                },
+            );
+            let e = cross0[i] as usize - e0;
+            let out = &mut out[e..e + beyond.len()];
+            out.fill(SlotForce::default());
+            row::<T, R, P>(
+                c,
+                &k,
+                (vr, wr),
+                i,
+                &pj[beyond],
+                hb,
+                &mut worst,
+                &mut own,
+                |s, _, pf| {
+                    out[s] = SlotForce { f: pf.f, t: pf.tj };
+                },
+            );
+            f[i - z0] += own.0;
+            t[i - z0] += own.1;
+        }
+        worst
+    };
     let pairs = tasks
         .into_par_iter()
-        .map(|(i0, f, t, h, o)| {
-            let mut worst = Worst::NONE;
-            let s0 = start[i0] as usize;
-            for (r, (f, t)) in f.iter_mut().zip(t.iter_mut()).enumerate() {
-                let i = i0 + r;
-                let slots = start[i] as usize - s0..start[i + 1] as usize - s0;
-                let os = &mut o[slots.clone()];
-                os.fill(SlotForce::default());
-                let ps = &pj[s0 + slots.start..s0 + slots.end];
-                (*f, *t) = row::<T, R, P>(
-                    c,
-                    &k,
-                    (vr, wr),
-                    i,
-                    ps,
-                    &mut h[slots],
-                    &mut worst,
-                    |s, _, pf| os[s] = SlotForce { f: pf.f, t: pf.tj },
-                );
-            }
-            worst
-        })
+        .map(zone)
         .reduce(|| Worst::NONE, Worst::merge);
-    // Pass 2: per particle, the j-side terms in slot order, then walls, gravity, kick.
-    let (slots, tstart, tpair) = (&*a.slots, &nl.tstart, &nl.tpair);
+    // Pass 2: per particle, its cross terms in slot order, then walls, gravity, kick; in
+    // chunks, each a plain loop (a zip of seven per-item producers costs more than the work).
+    let (cross, cin0, cin) = (&*a.cross, &nl.cin0, &nl.cin);
     let (nf, ms) = (c.n_facets, c.mesh_slots);
+    let chunk = PARTICLES;
     let (walls, bad) = (
-        f.par_iter_mut(),
-        torque.par_iter_mut(),
-        v.par_iter_mut(),
-        w.par_iter_mut(),
-        a.wall_hist.par_chunks_mut(nf),
-        a.mesh_hist.par_chunks_mut(ms),
-        a.wall_touch.par_iter_mut(),
+        f.par_chunks_mut(chunk),
+        torque.par_chunks_mut(chunk),
+        v.par_chunks_mut(chunk),
+        w.par_chunks_mut(chunk),
+        a.wall_hist.par_chunks_mut(chunk * nf),
+        a.mesh_hist.par_chunks_mut(chunk * ms),
+        a.wall_touch.par_chunks_mut(chunk),
     )
         .into_par_iter()
         .enumerate()
-        .with_min_len(PARTICLES)
-        .map(|(i, (f, t, v, w, wrow, mrow, touch))| {
-            let (mut fs, mut ts) = (Vec3::zeros(), Vec3::zeros());
-            for &s in &tpair[tstart[i] as usize..tstart[i + 1] as usize] {
-                let o = &slots[s as usize];
-                fs -= o.f;
-                ts += o.t;
+        .map(|(b, (f, t, v, w, wh, mh, touch))| {
+            let (mut worst, mut bad) = (Worst::NONE, None);
+            for r in 0..f.len() {
+                let i = b * chunk + r;
+                let (fx, tx) = cross_terms(cross, &cin[cin0[i] as usize..cin0[i + 1] as usize]);
+                f[r] = fx + f[r];
+                t[r] = tx + t[r];
+                let body = (&mut v[r], &mut w[r], &mut f[r], &mut t[r]);
+                let rows = (&mut wh[r * nf..(r + 1) * nf], &mut mh[r * ms..(r + 1) * ms]);
+                if finish::<T, R>(c, &k, i, body, rows, &mut touch[r], &mut worst) && bad.is_none()
+                {
+                    bad = Some(i);
+                }
             }
-            *f = fs + *f;
-            *t = ts + *t;
-            let mut worst = Worst::NONE;
-            let bad = finish::<T, R>(c, &k, i, (v, w, f, t), (wrow, mrow), touch, &mut worst);
-            (worst, bad.then_some(i))
+            (worst, bad)
         })
         .reduce(
             || (Worst::NONE, None),

@@ -20,7 +20,7 @@ pub fn initial(
     removal: &Aabb,
     per: &Periodic,
     dt: Real,
-    min_len: usize,
+    chunk: usize,
 ) -> (Real, usize) {
     let h = 0.5 * dt;
     let State {
@@ -34,24 +34,30 @@ pub fn initial(
         ..
     } = st;
     let (f, torque, inv_mass, inv_inertia) = (&*f, &*torque, &*inv_mass, &*inv_inertia);
+    // Chunks of `chunk`, each a plain loop: cheaper than a zip of per-item producers.
     (
-        x.par_iter_mut(),
-        v.par_iter_mut(),
-        w.par_iter_mut(),
-        x_build.par_iter_mut(),
+        x.par_chunks_mut(chunk),
+        v.par_chunks_mut(chunk),
+        w.par_chunks_mut(chunk),
+        x_build.par_chunks_mut(chunk),
     )
         .into_par_iter()
         .enumerate()
-        .with_min_len(min_len)
-        .map(|(i, (x, v, w, xb))| {
-            *v += f[i] * (h * inv_mass[i]);
-            *x += *v * dt;
-            *w += torque[i] * (h * inv_inertia[i]);
-            if per.any {
-                *xb += per.wrap(x);
+        .map(|(b, (x, v, w, xb))| {
+            let (mut disp2, mut out) = (0.0, 0);
+            for r in 0..x.len() {
+                let i = b * chunk + r;
+                v[r] += f[i] * (h * inv_mass[i]);
+                x[r] += v[r] * dt;
+                w[r] += torque[i] * (h * inv_inertia[i]);
+                if per.any {
+                    xb[r] += per.wrap(&mut x[r]);
+                }
+                let p = x[r];
+                out += (0..3).any(|a| p[a] < removal.lo[a] || p[a] > removal.hi[a]) as usize;
+                disp2 = Real::max(disp2, (p - xb[r]).norm_squared());
             }
-            let out = (0..3).any(|a| x[a] < removal.lo[a] || x[a] > removal.hi[a]);
-            ((*x - *xb).norm_squared(), out as usize)
+            (disp2, out)
         })
         .reduce(|| (0.0, 0), |a, b| (a.0.max(b.0), a.1 + b.1))
 }

@@ -64,8 +64,8 @@ pub struct Engine<'a> {
     /// Wall-history slots per particle (all facets of all walls; at least 1).
     n_facets: usize,
     nl: NeighborList,
-    /// j-side share of each pair slot, for the parallel force passes.
-    slot_forces: Vec<SlotForce>,
+    /// j-side share of each cross-zone pair slot, for the zoned force pass.
+    cross_forces: Vec<SlotForce>,
     /// Tangential history per particle and wall facet: row i is `i * n_facets ..`.
     wall_hist: Vec<Vec3>,
     /// Some wall is a mesh: `mesh_hist` then holds [`MESH_SLOTS`] slots per particle
@@ -132,7 +132,7 @@ impl<'a> Engine<'a> {
             removal: per.removal_box(),
             n_facets: facet0.max(1),
             nl: NeighborList::default(),
-            slot_forces: Vec::new(),
+            cross_forces: Vec::new(),
             wall_hist: Vec::new(),
             wall_touch: Vec::new(),
             x_build: Vec::new(),
@@ -338,9 +338,9 @@ impl<'a> Engine<'a> {
                 partner = Some((name(), ratio, tn));
             }
         };
-        let own = self.nl.start[i] as usize..self.nl.start[i + 1] as usize;
-        let other = self.nl.tstart[i] as usize..self.nl.tstart[i + 1] as usize;
-        let slots = own.chain(self.nl.tpair[other].iter().map(|&k| k as usize));
+        // All slots holding i: a scan, but only a stopping run's diagnostic asks.
+        let (pi, pj) = (&self.nl.pi, &self.nl.pj);
+        let slots = (0..pj.len()).filter(|&k| pi[k] as usize == i || pj[k] as usize == i);
         for k in slots {
             let (a, b) = (self.nl.pi[k] as usize, self.nl.pj[k] as usize);
             let j = if a == i { b } else { a };

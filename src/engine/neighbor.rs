@@ -11,6 +11,10 @@ use rayon::prelude::*;
 
 /// Particles per parallel block of the list build.
 const BLOCK: usize = 256;
+/// From this many particles the force pass runs zoned (see `forces.rs`), in [`ZONES`]
+/// zones: a fixed number, so that the sums do not depend on the thread count.
+pub const ZONED_FROM: usize = 4096;
+pub const ZONES: usize = 4;
 
 /// Half neighbour lists in compressed rows, one slot per pair. Checkpoints save the lists
 /// and history, not the binning scratch (rebuilt by every build).
@@ -22,10 +26,18 @@ pub struct NeighborList {
     pub pj: Vec<u32>,
     /// Tangential displacement xi of each pair slot.
     pub hist: Vec<Vec3>,
-    /// Slots where particle j is the second partner: `tpair[tstart[j]..tstart[j + 1]]`,
-    /// in increasing slot order.
-    pub tstart: Vec<u32>,
-    pub tpair: Vec<u32>,
+    /// Zones of the zoned force pass (`forces.rs`): particles `zones[z]..zones[z + 1]`;
+    /// one zone below [`ZONED_FROM`] particles.
+    pub zones: Vec<u32>,
+    /// Row i's slots `start[i]..split[i]` pair it with particles of its own zone, the
+    /// rest (`split[i]..start[i + 1]`, last since rows are sorted) with later zones.
+    pub split: Vec<u32>,
+    /// Row i's cross-zone slots are entries `cross0[i]..cross0[i + 1]` of the force pass's
+    /// cross buffer, in slot order.
+    pub cross0: Vec<u32>,
+    /// Cross-buffer entries aimed at particle j, ascending: `cin[cin0[j]..cin0[j + 1]]`.
+    pub cin0: Vec<u32>,
+    pub cin: Vec<u32>,
     #[serde(skip)]
     cell_start: Vec<u32>,
     #[serde(skip)]
@@ -169,7 +181,7 @@ impl NeighborList {
         self.pi = pi;
         self.pj = pj;
         self.hist = hist;
-        self.transpose(n);
+        self.zone(n);
     }
 
     /// Counting sort of the particles into cells of size >= 2 r_max + skin. Along periodic
@@ -260,10 +272,34 @@ impl NeighborList {
         grid
     }
 
-    /// The particles in the order of the grid's cells (`order[r]` = particle index).
+    /// The particles in the order of the grid's cells (`order[r]` = particle index), the
+    /// axis with the most cells varying slowest: zones of consecutive indices are then
+    /// slabs across the longest extent, the thickest for a given particle count, so the
+    /// fewest pairs cross between zones.
     pub fn cell_order(&mut self, x: &[Vec3], r: &[Real], skin: Real, per: &Periodic) -> Vec<u32> {
-        self.bin(x, r, skin, per);
-        self.in_cell.clone()
+        let grid = self.bin(x, r, skin, per);
+        let mut axes = [0, 1, 2];
+        axes.sort_by_key(|&a| std::cmp::Reverse(grid.dims[a]));
+        let [a0, a1, a2] = axes;
+        let key = |p: Vec3| {
+            let c = grid.coords(p);
+            (c[a0] * grid.dims[a1] + c[a1]) * grid.dims[a2] + c[a2]
+        };
+        let ncell = grid.dims.iter().product::<usize>();
+        let mut first = vec![0u32; ncell + 1];
+        for &p in x {
+            first[key(p) + 1] += 1;
+        }
+        for c in 0..ncell {
+            first[c + 1] += first[c];
+        }
+        let mut order = vec![0u32; x.len()];
+        for (i, &p) in x.iter().enumerate() {
+            let c = key(p);
+            order[first[c] as usize] = i as u32;
+            first[c] += 1;
+        }
+        order
     }
 
     /// Copy each surviving pair's history from the old lists into the new ones (rows sorted
@@ -291,21 +327,44 @@ impl NeighborList {
         }
     }
 
-    fn transpose(&mut self, n: usize) {
-        self.tstart.clear();
-        self.tstart.resize(n + 1, 0);
-        for &j in &self.pj {
-            self.tstart[j as usize + 1] += 1;
+    /// Split the particles into zones and index the slots that cross them.
+    fn zone(&mut self, n: usize) {
+        let nz = if n >= ZONED_FROM { ZONES } else { 1 };
+        self.zones.clear();
+        self.zones.extend((0..=nz).map(|z| (z * n / nz) as u32));
+        self.split.clear();
+        self.cross0.clear();
+        self.cross0.push(0);
+        for z in 0..nz {
+            let end = self.zones[z + 1];
+            for i in self.zones[z] as usize..end as usize {
+                let row = self.start[i] as usize..self.start[i + 1] as usize;
+                let inside = self.pj[row.clone()].partition_point(|&j| j < end);
+                self.split.push((row.start + inside) as u32);
+                let cross = (row.len() - inside) as u32;
+                self.cross0.push(self.cross0[i] + cross);
+            }
+        }
+        let total = self.cross0[n] as usize;
+        self.cin0.clear();
+        self.cin0.resize(n + 1, 0);
+        for i in 0..n {
+            for &j in &self.pj[self.split[i] as usize..self.start[i + 1] as usize] {
+                self.cin0[j as usize + 1] += 1;
+            }
         }
         for j in 0..n {
-            self.tstart[j + 1] += self.tstart[j];
+            self.cin0[j + 1] += self.cin0[j];
         }
-        self.tpair.clear();
-        self.tpair.resize(self.pj.len(), 0);
-        let mut fill: Vec<u32> = self.tstart[..n].to_vec();
-        for (k, &j) in self.pj.iter().enumerate() {
-            self.tpair[fill[j as usize] as usize] = k as u32;
-            fill[j as usize] += 1;
+        self.cin.clear();
+        self.cin.resize(total, 0);
+        let mut fill: Vec<u32> = self.cin0[..n].to_vec();
+        for i in 0..n {
+            let cross = self.split[i] as usize..self.start[i + 1] as usize;
+            for (e, &j) in (self.cross0[i]..).zip(&self.pj[cross]) {
+                self.cin[fill[j as usize] as usize] = e;
+                fill[j as usize] += 1;
+            }
         }
     }
 }
@@ -421,7 +480,7 @@ mod tests {
     #[test]
     fn lists_match_brute_force_and_carry_history_through_removal() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        let n = 3000;
+        let n = 5000;
         let x: Vec<Vec3> = (0..n)
             .map(|_| Vec3::new(rng.random(), rng.random(), 0.05 * rng.random::<Real>()))
             .collect();
@@ -445,10 +504,26 @@ mod tests {
             got, expected,
             "half lists must hold exactly the pairs within the cutoff"
         );
-        for j in 0..n {
-            for &k in &nl.tpair[nl.tstart[j] as usize..nl.tstart[j + 1] as usize] {
-                assert_eq!(nl.pj[k as usize] as usize, j);
+        assert_eq!(nl.zones, [0, 1250, 2500, 3750, 5000].map(|z| z as u32));
+        let mut crossing = 0;
+        for i in 0..n {
+            let zone = |p: usize| nl.zones.partition_point(|&z| z as usize <= p);
+            for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                let j = nl.pj[k] as usize;
+                let cross = k >= nl.split[i] as usize;
+                assert_eq!(cross, zone(j) != zone(i), "slot {k} ({i}, {j})");
+                if cross {
+                    let e = nl.cross0[i] as usize + k - nl.split[i] as usize;
+                    let aimed = &nl.cin[nl.cin0[j] as usize..nl.cin0[j + 1] as usize];
+                    assert!(aimed.contains(&(e as u32)));
+                    crossing += 1;
+                }
             }
+        }
+        assert_eq!(crossing, nl.cin.len());
+        for j in 0..n {
+            let aimed = &nl.cin[nl.cin0[j] as usize..nl.cin0[j + 1] as usize];
+            assert!(aimed.is_sorted(), "entries aimed at {j} out of order");
         }
         // Tag every pair's history with its ids, remove every third particle, rebuild.
         for k in 0..nl.n_pairs() {

@@ -215,7 +215,7 @@ impl Engine<'_> {
             wall_hist: &mut self.wall_hist,
             mesh_hist: &mut self.mesh_hist,
             wall_touch: &mut self.wall_touch,
-            slots: &mut self.slot_forces,
+            cross: &mut self.cross_forces,
         };
         let o = match (self.plan.tangential, self.plan.rolling, self.per.any) {
             (false, false, false) => forces::run::<false, false, false>(&pass, arrays),
