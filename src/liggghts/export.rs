@@ -10,8 +10,10 @@
 //! mu, mu_roll / R_eff). What LIGGGHTS cannot express is listed in
 //! [`ExportReport::warnings`] and as comments at the top of the script.
 
+use super::mesh;
 use crate::engine::{InsertShort, place};
 use crate::math::{Real, Vec3};
+use crate::scene::motion::MotionKind;
 use crate::scene::plan::Plan;
 use crate::scene::{DumpField, MaterialId, MeasureKind, PairParams, Scene, Stage, WallShape};
 use std::fmt::Write as _;
@@ -126,9 +128,9 @@ pub fn export(scene: &Scene, out: &Path) -> Result<ExportReport, ExportError> {
     let table = type_pairs(scene, &plan, &types);
     let mut body = String::new();
     contact_section(scene, &plan, &types, &table, &mut body, &mut warnings);
-    let meshes = wall_section(scene, &plan, &types, out, &mut body, &mut warnings)
+    let walls = wall_section(scene, &plan, &types, out, &mut body, &mut warnings)
         .map_err(|(p, e)| write_err(&p, e))?;
-    let (dumps, steps) = run_section(scene, &mut body, &mut warnings);
+    let (dumps, steps) = run_section(scene, &walls, &mut body, &mut warnings);
 
     let mut script = String::new();
     let _ = writeln!(script, "# LIGGGHTS 3.8 input written by `demdeck liggghts`");
@@ -151,7 +153,7 @@ pub fn export(scene: &Scene, out: &Path) -> Result<ExportReport, ExportError> {
     Ok(ExportReport {
         script: script_path,
         data: data_path,
-        meshes,
+        meshes: walls.meshes,
         dumps,
         particles: particles.len(),
         steps,
@@ -423,7 +425,28 @@ fn contact_section(
     let _ = writeln!(s, "timestep {:e}\n", scene.timestep);
 }
 
-/// One `fix wall/gran` per wall (six for a box), STL meshes for tilted planes; then gravity.
+/// A `fix move/mesh` and the window of its motion, issued by [`run_section`] between runs.
+struct MoveFix {
+    wall: usize,
+    id: String,
+    line: String,
+    start: Real,
+    stop: Real,
+}
+
+/// What [`wall_section`] produced besides the script lines.
+struct Walls {
+    meshes: Vec<PathBuf>,
+    moves: Vec<MoveFix>,
+    /// Per wall: the fixes `remove wall` unfixes (wall/gran, then mesh/surface).
+    fixes: Vec<Vec<String>>,
+}
+
+/// One `fix wall/gran` per wall (six for a box); then gravity and the integrator.
+///
+/// Axis-aligned static planes, boxes and static cylinders covering the domain along their
+/// axis are LIGGGHTS primitives. Every other wall is a mesh (`fix mesh/surface` on a generated STL) moved by `fix move/mesh`: tilted or moving
+/// planes clipped to the domain, finite or moving cylinders as open tubes.
 fn wall_section(
     scene: &Scene,
     plan: &Plan,
@@ -431,16 +454,16 @@ fn wall_section(
     out: &Path,
     s: &mut String,
     warnings: &mut Vec<String>,
-) -> Result<Vec<PathBuf>, (PathBuf, std::io::Error)> {
-    let mut meshes = Vec::new();
+) -> Result<Walls, (PathBuf, std::io::Error)> {
+    let mut walls = Walls {
+        meshes: Vec::new(),
+        moves: Vec::new(),
+        fixes: Vec::new(),
+    };
     let axes = ["x", "y", "z"];
+    let d = &scene.domain;
+    let t_total = stage_duration(&scene.stages);
     for (w, (name, wall)) in scene.walls.iter().enumerate() {
-        if !wall.motions.is_empty() && !matches!(wall.shape, WallShape::Mesh { .. }) {
-            warnings.push(format!(
-                "wall {name}: its motion is left out (LIGGGHTS moves only mesh walls, with \
-                 `move/mesh`; this primitive wall stays in place)"
-            ));
-        }
         let id = ident(name);
         let ty = types.wall_type(wall.material);
         let limits: Vec<(String, bool)> = (0..scene.templates.len())
@@ -458,71 +481,111 @@ fn wall_section(
                 "fix wall_{id}{suffix} all wall/gran {} primitive type {ty} {what} {settings}",
                 model(plan)
             );
+            format!("wall_{id}{suffix}")
         };
-        match wall.shape {
+        // The box a mesh must stay in: the domain shrunk by the wall's travel until the
+        // run ends or the wall is removed.
+        let t_end = removal_time(scene, w).unwrap_or(t_total);
+        let (neg, pos) = motion_travel(&wall.motions, t_end);
+        let (lo, hi) = (d.lo + neg, d.hi - pos);
+        let moving = !wall.motions.is_empty();
+        let stl = match wall.shape {
             WallShape::Plane { point, normal } => {
                 let n = normal.normalize();
                 match (0..3).find(|&a| n[a].abs() == 1.0) {
-                    Some(a) => prim(s, "", format!("{}plane {:e}", axes[a], point[a])),
-                    None => meshes.push(mesh_wall(
-                        s,
-                        out,
-                        &id,
-                        ty,
-                        &settings,
-                        plan,
-                        plane_stl(scene, point, n),
-                    )?),
+                    Some(a) if !moving => {
+                        let f = prim(s, "", format!("{}plane {:e}", axes[a], point[a]));
+                        walls.fixes.push(vec![f]);
+                        None
+                    }
+                    _ => Some(mesh::plane_stl(lo, hi, point, n)),
                 }
-            }
-            WallShape::Mesh { ref mesh, .. } => {
-                meshes.push(mesh_wall(
-                    s,
-                    out,
-                    &id,
-                    ty,
-                    &settings,
-                    plan,
-                    crate::scene::stl::write_stl_ascii(mesh, &id),
-                )?);
-                move_mesh(s, &id, &wall.motions, name, warnings);
             }
             WallShape::Cylinder {
                 axis,
                 center,
                 radius,
-                lo,
-                hi,
+                lo: c_lo,
+                hi: c_hi,
                 ..
             } => {
-                let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
-                let (c1, c2) = if a < b {
-                    (center[a], center[b])
+                // A moving cylinder is a mesh even when it only spins about its own axis:
+                // LIGGGHTS 3.8's `shear` on a primitive cylinder moves it along its axis
+                // only (a spinning one exerts no tangential drag; measured).
+                if c_lo <= d.lo[axis] && c_hi >= d.hi[axis] && !moving {
+                    let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
+                    let (c1, c2) = if a < b {
+                        (center[a], center[b])
+                    } else {
+                        (center[b], center[a])
+                    };
+                    let what = format!("{}cylinder {radius:e} {c1:e} {c2:e}", axes[axis]);
+                    walls.fixes.push(vec![prim(s, "", what)]);
+                    None
                 } else {
-                    (center[b], center[a])
-                };
-                prim(
-                    s,
-                    "",
-                    format!("{}cylinder {radius:e} {c1:e} {c2:e}", axes[axis]),
-                );
-                let d = &scene.domain;
-                if lo > d.lo[axis] || hi < d.hi[axis] {
-                    warnings.push(format!(
-                        "wall {name}: LIGGGHTS's primitive cylinder is infinite; demdeck's \
-                         extent {lo:e}..{hi:e} m along {} is lost (particles beyond it touch \
-                         the cylinder in LIGGGHTS)",
-                        axes[axis]
-                    ));
+                    let (m_lo, m_hi) = (c_lo.max(lo[axis] + 1e-6), c_hi.min(hi[axis] - 1e-6));
+                    if m_lo > c_lo.max(d.lo[axis]) + 1e-6 || m_hi < c_hi.min(d.hi[axis]) - 1e-6 {
+                        warnings.push(format!(
+                            "wall {name}: the cylinder is cut to {m_lo:e}..{m_hi:e} m along {} \
+                             so its mesh stays inside the domain while it moves",
+                            axes[axis]
+                        ));
+                    }
+                    Some(mesh::tube_stl(axis, center, radius, m_lo, m_hi))
                 }
             }
             WallShape::Box(bx) => {
-                for (a, ax) in axes.iter().enumerate() {
-                    prim(s, &format!("_{ax}lo"), format!("{ax}plane {:e}", bx.lo[a]));
-                    prim(s, &format!("_{ax}hi"), format!("{ax}plane {:e}", bx.hi[a]));
+                if moving {
+                    warnings.push(format!(
+                        "wall {name}: its motion is left out (a moving box is not exported; \
+                         use six planes)"
+                    ));
                 }
+                let mut f = Vec::new();
+                for (a, ax) in axes.iter().enumerate() {
+                    f.push(prim(
+                        s,
+                        &format!("_{ax}lo"),
+                        format!("{ax}plane {:e}", bx.lo[a]),
+                    ));
+                    f.push(prim(
+                        s,
+                        &format!("_{ax}hi"),
+                        format!("{ax}plane {:e}", bx.hi[a]),
+                    ));
+                }
+                walls.fixes.push(f);
+                None
             }
-        }
+            WallShape::Mesh { ref mesh, .. } => Some(crate::scene::stl::write_stl_ascii(mesh, &id)),
+        };
+        let Some(stl) = stl else {
+            continue;
+        };
+        let file = format!("{id}.stl");
+        let path = out.join(&file);
+        std::fs::write(&path, stl).map_err(|e| (path.clone(), e))?;
+        walls.meshes.push(path);
+        let _ = writeln!(
+            s,
+            "fix mesh_{id} all mesh/surface file {file} type {ty}\n\
+             fix wall_{id} all wall/gran {} mesh n_meshes 1 meshes mesh_{id} {settings}",
+            model(plan)
+        );
+        walls
+            .fixes
+            .push(vec![format!("wall_{id}"), format!("mesh_{id}")]);
+        move_mesh(w, &id, wall, &mut walls.moves, warnings);
+    }
+    let rotating = |w: &crate::scene::Wall| {
+        (w.motions.iter()).any(|m| matches!(m.kind, MotionKind::Rotate { .. }))
+    };
+    if plan.rolling && scene.walls.values().any(rotating) {
+        warnings.push(
+            "rolling friction at rotating walls: demdeck uses the particle's spin relative \
+             to the wall's, LIGGGHTS cdt the particle's own spin"
+                .into(),
+        );
     }
     let g = scene.gravity;
     if g.norm() > 0.0 {
@@ -537,49 +600,63 @@ fn wall_section(
         );
     }
     let _ = writeln!(s, "fix integrate all nve/sphere\n");
-    Ok(meshes)
+    Ok(walls)
 }
 
-/// Write an STL file for wall `id` and the `fix mesh/surface` + `fix wall/gran` lines using it.
-fn mesh_wall(
-    s: &mut String,
-    out: &Path,
-    id: &str,
-    ty: usize,
-    settings: &str,
-    plan: &Plan,
-    stl: String,
-) -> Result<PathBuf, (PathBuf, std::io::Error)> {
-    let file = format!("{id}.stl");
-    let path = out.join(&file);
-    std::fs::write(&path, stl).map_err(|e| (path.clone(), e))?;
-    let _ = writeln!(
-        s,
-        "fix mesh_{id} all mesh/surface file {file} type {ty}\n\
-         fix wall_{id} all wall/gran {} mesh n_meshes 1 meshes mesh_{id} {settings}",
-        model(plan)
-    );
-    Ok(path)
+/// Per axis, how far `motions` can carry a wall from its deck pose within `0..t_end`, as
+/// (largest move towards -axis, largest towards +axis), both >= 0: |v| times the active time
+/// for a linear motion, the amplitude for a vibration (`one_minus_cos` reaches 2 A on one
+/// side). Rotations are left out: the walls that rotate as meshes are cylinders turning
+/// about their own axis.
+fn motion_travel(motions: &[crate::scene::motion::Motion], t_end: Real) -> (Vec3, Vec3) {
+    use crate::scene::motion::WigglePhase;
+    let (mut neg, mut pos) = (Vec3::zeros(), Vec3::zeros());
+    for m in motions {
+        let active = (m.stop.min(t_end) - m.start).max(0.0);
+        let (lo, hi) = match m.kind {
+            MotionKind::Linear { velocity } => {
+                let d = velocity * active;
+                (-d, d)
+            }
+            MotionKind::Wiggle {
+                direction,
+                amplitude,
+                phase,
+                ..
+            } => {
+                let d = direction * amplitude;
+                match phase {
+                    WigglePhase::Sin => (d.abs(), d.abs()),
+                    WigglePhase::OneMinusCos => (-2.0 * d, 2.0 * d),
+                }
+            }
+            MotionKind::Rotate { .. } => (Vec3::zeros(), Vec3::zeros()),
+        };
+        neg += lo.map(|x| x.max(0.0));
+        pos += hi.map(|x| x.max(0.0));
+    }
+    (neg, pos)
 }
 
-/// `fix move/mesh` for the motions of mesh wall `id`. LIGGGHTS's `wiggle` is x = A sin(w t)
-/// from the rest position, demdeck's `phase sin`; motions with a start or stop time, and
-/// `phase one_minus_cos`, have no `move/mesh` equivalent and are left out with a warning.
+/// The `fix move/mesh` of each motion of mesh wall `w`, issued at the motion's start (and
+/// unfixed at its stop) by [`run_section`]. LIGGGHTS measures a motion's time from the
+/// fix's creation, as demdeck measures it from `start`; its `wiggle` is x = A sin(w t),
+/// demdeck's `phase sin`. `phase one_minus_cos` has no `move/mesh` equivalent and is left
+/// out with a warning.
 fn move_mesh(
-    s: &mut String,
+    w: usize,
     id: &str,
-    motions: &[crate::scene::motion::Motion],
-    name: &str,
+    wall: &crate::scene::Wall,
+    moves: &mut Vec<MoveFix>,
     warnings: &mut Vec<String>,
 ) {
-    use crate::scene::motion::{MotionKind, WigglePhase};
-    for (k, m) in motions.iter().enumerate() {
-        let always = m.start == 0.0 && m.stop == Real::INFINITY;
+    use crate::scene::motion::WigglePhase;
+    for (k, m) in wall.motions.iter().enumerate() {
         let what = match m.kind {
-            MotionKind::Linear { velocity: v } if always => {
+            MotionKind::Linear { velocity: v } => {
                 Some(format!("linear {:e} {:e} {:e}", v.x, v.y, v.z))
             }
-            MotionKind::Rotate { axis, point, omega } if always && omega != 0.0 => {
+            MotionKind::Rotate { axis, point, omega } if omega != 0.0 => {
                 let (a, period) = if omega > 0.0 {
                     (axis, std::f64::consts::TAU / omega)
                 } else {
@@ -590,92 +667,45 @@ fn move_mesh(
                     point.x, point.y, point.z, a.x, a.y, a.z
                 ))
             }
+            MotionKind::Rotate { .. } => None,
             MotionKind::Wiggle {
                 direction: d,
                 amplitude,
                 frequency,
                 phase: WigglePhase::Sin,
-            } if always => Some(format!(
+            } => Some(format!(
                 "wiggle amplitude {:e} {:e} {:e} period {:e}",
                 amplitude * d.x,
                 amplitude * d.y,
                 amplitude * d.z,
                 1.0 / frequency
             )),
-            _ => None,
+            MotionKind::Wiggle { .. } => {
+                warnings.push(format!(
+                    "wall {}: motion `{}` left out (phase one_minus_cos has no `move/mesh` \
+                     equivalent)",
+                    wall.name, m.name
+                ));
+                None
+            }
         };
-        match what {
-            Some(w) => {
-                let _ = writeln!(s, "fix move_{id}_{k} all move/mesh mesh mesh_{id} {w}");
-            }
-            None => warnings.push(format!(
-                "wall {name}: motion `{}` left out (it has a start/stop time or the one_minus_cos phase, which `move/mesh` cannot express)",
-                m.name
-            )),
+        if let Some(what) = what {
+            let fix = format!("move_{id}_{k}");
+            moves.push(MoveFix {
+                wall: w,
+                line: format!("fix {fix} all move/mesh mesh mesh_{id} {what}"),
+                id: fix,
+                start: m.start,
+                stop: m.stop,
+            });
         }
     }
-}
-
-/// The ids of the `fix wall/gran` lines written for a wall (six for a box).
-fn wall_fixes(name: &str, shape: &WallShape) -> Vec<String> {
-    let id = ident(name);
-    match shape {
-        WallShape::Box(_) => ["x", "y", "z"]
-            .iter()
-            .flat_map(|a| [format!("wall_{id}_{a}lo"), format!("wall_{id}_{a}hi")])
-            .collect(),
-        _ => vec![format!("wall_{id}")],
-    }
-}
-
-/// The plane clipped to the domain (LIGGGHTS drops mesh elements outside it): the convex
-/// polygon where the plane cuts the box, pulled 1e-6 towards its centre so no vertex lies
-/// on the boundary, as a triangle fan.
-fn plane_stl(scene: &Scene, point: Vec3, n: Vec3) -> String {
-    let d = &scene.domain;
-    let corner = |k: usize| Vec3::from_fn(|a, _| if k >> a & 1 == 1 { d.hi[a] } else { d.lo[a] });
-    let mut pts: Vec<Vec3> = Vec::new();
-    for k in 0..8 {
-        for a in 0..3 {
-            if k >> a & 1 == 0 {
-                let (p, q) = (corner(k), corner(k | 1 << a));
-                let (sp, sq) = ((p - point).dot(&n), (q - point).dot(&n));
-                if (sp <= 0.0) != (sq <= 0.0) {
-                    pts.push(p + (q - p) * (sp / (sp - sq)));
-                }
-            }
-        }
-    }
-    let c = pts.iter().sum::<Vec3>() / pts.len().max(1) as Real;
-    let helper = if n.x.abs() < 0.9 {
-        Vec3::x()
-    } else {
-        Vec3::y()
-    };
-    let u = n.cross(&helper).normalize();
-    let v = n.cross(&u);
-    let angle = |p: &Vec3| (p - c).dot(&v).atan2((p - c).dot(&u));
-    pts.sort_by(|a, b| angle(a).total_cmp(&angle(b)));
-    let mut s = String::from("solid plane\n");
-    for k in 1..pts.len().saturating_sub(1) {
-        let _ = writeln!(
-            s,
-            "  facet normal {:e} {:e} {:e}\n    outer loop",
-            n.x, n.y, n.z
-        );
-        for p in [pts[0], pts[k], pts[k + 1]] {
-            let p = c + (p - c) * (1.0 - 1e-6);
-            let _ = writeln!(s, "      vertex {:e} {:e} {:e}", p.x, p.y, p.z);
-        }
-        s.push_str("    endloop\n  endfacet\n");
-    }
-    s.push_str("endsolid plane\n");
-    s
 }
 
 /// Dumps, thermo and the run commands. Returns the dumps and the total step count.
 fn run_section(
     scene: &Scene,
+    walls: &Walls,
     s: &mut String,
     warnings: &mut Vec<String>,
 ) -> (Vec<ExportedDump>, u64) {
@@ -733,39 +763,112 @@ fn run_section(
         s,
         "\nthermo_style custom step atoms ke\nthermo {thermo}\nthermo_modify lost ignore norm no\n"
     );
-    // Cumulative rounding, as demdeck steps until t_end - dt/2 at every stage.
-    let (mut t_end, mut steps) = (0.0, 0u64);
+    // Runs are split where a motion starts or stops, so its `move/mesh` is created (and
+    // unfixed) at that time; steps round cumulatively, as demdeck steps until t - dt/2.
+    let mut live = vec![Live::Pending; walls.moves.len()];
+    let mut removed = vec![false; walls.fixes.len()];
+    let (mut t, mut steps) = (0.0, 0u64);
+    let run_to = |s: &mut String, t_end: Real, steps: &mut u64| {
+        let n = ((t_end / dt).round() as u64).saturating_sub(*steps);
+        let _ = writeln!(s, "run {n}");
+        *steps += n;
+    };
     for stage in &scene.stages {
-        match *stage {
-            Stage::Insert(_) => {}
+        let t_end = match *stage {
+            Stage::Insert(_) => continue,
             Stage::RemoveWall(w) => {
-                let (name, wall) = scene.walls.get_index(w).expect("a wall of the scene");
-                for f in wall_fixes(name, &wall.shape) {
+                for (k, m) in walls.moves.iter().enumerate() {
+                    if m.wall == w && live[k] == Live::Moving {
+                        let _ = writeln!(s, "unfix {}", m.id);
+                        live[k] = Live::Done;
+                    }
+                }
+                for f in &walls.fixes[w] {
                     let _ = writeln!(s, "unfix {f}");
                 }
+                removed[w] = true;
+                continue;
             }
-            Stage::Run { duration, .. } => {
-                t_end += duration;
-                let n = ((t_end / dt).round() as u64).saturating_sub(steps);
-                let _ = writeln!(s, "run {n}");
-                steps += n;
-            }
+            Stage::Run { duration, .. } => t + duration,
             Stage::RunUntilRest { max, .. } => {
-                t_end += max;
-                let n = ((t_end / dt).round() as u64).saturating_sub(steps);
                 let _ = writeln!(
                     s,
-                    "# demdeck `run until rest max {max:e} s` stops at rest; LIGGGHTS runs the maximum\nrun {n}"
+                    "# demdeck `run until rest max {max:e} s` stops at rest; LIGGGHTS runs the maximum"
                 );
                 warnings.push(format!(
-                    "`run until rest`: LIGGGHTS runs the full {max:e} s ({n} steps); demdeck may \
-                     stop earlier, at rest"
+                    "`run until rest`: LIGGGHTS runs the full {max:e} s; demdeck may stop \
+                     earlier, at rest (later stages then start earlier in demdeck)"
                 ));
-                steps += n;
+                t + max
+            }
+        };
+        loop {
+            motion_events(s, &walls.moves, &mut live, &removed, t, dt);
+            let next = (walls.moves.iter())
+                .filter(|m| !removed[m.wall])
+                .flat_map(|m| [m.start, m.stop])
+                .filter(|&e| e > t + 0.5 * dt && e < t_end - 0.5 * dt)
+                .fold(Real::INFINITY, Real::min);
+            if next.is_finite() {
+                run_to(s, next, &mut steps);
+                t = next;
+            } else {
+                run_to(s, t_end, &mut steps);
+                t = t_end;
+                break;
             }
         }
     }
     (dumps, steps)
+}
+
+/// Simulated time of `stages` (a `run until rest` counts its maximum).
+fn stage_duration(stages: &[Stage]) -> Real {
+    (stages.iter())
+        .map(|st| match *st {
+            Stage::Run { duration, .. } => duration,
+            Stage::RunUntilRest { max, .. } => max,
+            Stage::Insert(_) | Stage::RemoveWall(_) => 0.0,
+        })
+        .sum()
+}
+
+/// When wall `w` is removed, if it is.
+fn removal_time(scene: &Scene, w: usize) -> Option<Real> {
+    let k = (scene.stages.iter()).position(|st| matches!(*st, Stage::RemoveWall(x) if x == w))?;
+    Some(stage_duration(&scene.stages[..k]))
+}
+
+/// Where a `fix move/mesh` is in its life.
+#[derive(Clone, Copy, PartialEq)]
+enum Live {
+    Pending,
+    Moving,
+    Done,
+}
+
+/// Create the move fixes due at `t` and unfix those whose motion stops at `t`.
+fn motion_events(
+    s: &mut String,
+    moves: &[MoveFix],
+    live: &mut [Live],
+    removed: &[bool],
+    t: Real,
+    dt: Real,
+) {
+    for (m, l) in moves.iter().zip(live.iter_mut()) {
+        if removed[m.wall] {
+            continue;
+        }
+        if *l == Live::Pending && m.start <= t + 0.5 * dt {
+            let _ = writeln!(s, "{}", m.line);
+            *l = Live::Moving;
+        }
+        if *l == Live::Moving && m.stop <= t + 0.5 * dt {
+            let _ = writeln!(s, "unfix {}", m.id);
+            *l = Live::Done;
+        }
+    }
 }
 
 /// A LIGGGHTS id (letters, digits, underscores) from a demdeck name.

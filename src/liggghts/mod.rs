@@ -5,6 +5,7 @@
 
 pub mod dump;
 pub mod export;
+mod mesh;
 
 pub use dump::{DumpError, Frame, read_custom, read_h5};
 pub use export::{ExportError, ExportReport, export};
