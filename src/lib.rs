@@ -16,3 +16,4 @@ pub mod measure;
 pub mod output;
 pub mod run;
 pub mod scene;
+pub mod validate;

@@ -1,4 +1,4 @@
-//! The `demdeck` command line: run, check, help.
+//! The `demdeck` command line: run, check, liggghts, validate, help.
 
 use clap::{Parser, Subcommand};
 use demdeck::deck::{Diagnostics, SourceMap};
@@ -67,6 +67,15 @@ enum Command {
         #[arg(long = "set", value_name = "NAME=VALUE")]
         set: Vec<String>,
     },
+    /// Run demdeck and LIGGGHTS on the validation cases (all, or those named), compare,
+    /// and write target/validation/report.md with plots of both codes' curves.
+    Validate {
+        /// Cases (folders of validation/cases/) [default: all].
+        cases: Vec<String>,
+        /// The repository root holding validation/cases/.
+        #[arg(long, default_value = ".")]
+        root: PathBuf,
+    },
     /// Help on a deck command (`demdeck help contact`), or list them all.
     Help { topic: Option<String> },
 }
@@ -75,6 +84,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Help { topic } => help(topic.as_deref()),
+        Command::Validate { cases, root } => validate(cases, root),
         Command::Check { deck, set, out } => {
             let out = out.unwrap_or_else(|| default_out(&deck));
             let (sources, result) = check::diagnose(&deck, &set, &out);
@@ -201,6 +211,76 @@ fn main() -> ExitCode {
     }
 }
 
+/// `demdeck validate`: every chosen case in turn, a line per case, then the report.
+fn validate(cases: Vec<String>, root: PathBuf) -> ExitCode {
+    use demdeck::validate;
+    if !validate::liggghts_available() {
+        eprintln!("error: {}", validate::INSTALL_HINT);
+        return ExitCode::FAILURE;
+    }
+    let all = validate::case_names(&root);
+    if all.is_empty() {
+        eprintln!(
+            "error: no validation cases in {}; run from the repository root or give --root",
+            root.join("validation/cases").display()
+        );
+        return ExitCode::FAILURE;
+    }
+    let cases = if cases.is_empty() { all.clone() } else { cases };
+    if let Some(bad) = cases.iter().find(|c| !all.contains(c)) {
+        eprintln!("error: no case `{bad}`; the cases are: {}", all.join(", "));
+        return ExitCode::from(EXIT_BAD_DECK);
+    }
+    let demdeck = match std::env::current_exe() {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: cannot locate the demdeck executable: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let opts = validate::Options {
+        root: root.clone(),
+        demdeck,
+    };
+    let mut results = Vec::new();
+    let mut failed = false;
+    for name in &cases {
+        eprintln!("{name}: running LIGGGHTS, then demdeck ...");
+        match validate::run_case(name, &opts) {
+            Ok(r) => {
+                println!(
+                    "{name}: {} (demdeck {:.1} s, LIGGGHTS {:.1} s)",
+                    if r.passed() { "pass" } else { "FAIL" },
+                    r.wall_demdeck,
+                    r.wall_liggghts
+                );
+                for f in r.failures() {
+                    println!("  {f}");
+                }
+                failed |= !r.passed();
+                results.push(r);
+            }
+            Err(e) => {
+                println!("{name}: ERROR {e}");
+                failed = true;
+            }
+        }
+    }
+    let command = format!("demdeck validate {}", cases.join(" "));
+    match validate::write_report(&root, &results, command.trim()) {
+        Ok(p) => println!("report: {}", p.display()),
+        Err(e) => {
+            eprintln!("error: cannot write the report: {e}");
+            return ExitCode::FAILURE;
+        }
+    }
+    if failed {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    }
+}
+
 fn default_out(deck: &Path) -> PathBuf {
     let stem = deck
         .file_stem()
@@ -229,6 +309,7 @@ fn help(topic: Option<&str>) -> ExitCode {
             println!("Usage: demdeck run DECK [--out DIR] [--threads N] [--set NAME=VALUE]...");
             println!("       demdeck check DECK [--set NAME=VALUE]...");
             println!("       demdeck liggghts DECK [-o DIR] [--set NAME=VALUE]...");
+            println!("       demdeck validate [CASE]... [--root DIR]");
             println!("       demdeck help COMMAND | units\n");
             println!("Deck commands (one per line; `#` comments; `&` continues a line):");
             for c in registry::COMMANDS {

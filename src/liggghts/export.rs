@@ -438,8 +438,34 @@ struct MoveFix {
 struct Walls {
     meshes: Vec<PathBuf>,
     moves: Vec<MoveFix>,
-    /// Per wall: the fixes `remove wall` unfixes (wall/gran, then mesh/surface).
+    /// Per wall: the fixes `remove wall` unfixes (its wall/gran fixes, or its mesh/surface).
     fixes: Vec<Vec<String>>,
+    /// LIGGGHTS 3.8 allows one `wall/gran` of style mesh: all mesh walls are in it.
+    mesh_walls: Vec<(usize, String)>,
+    /// That fix's line up to `meshes` (the model and its settings come after the list).
+    mesh_fix: (String, String),
+}
+
+/// The id of the one `fix wall/gran` holding every mesh.
+const MESH_FIX: &str = "wall_meshes";
+
+impl Walls {
+    /// The `fix wall/gran` line over the meshes of the walls not in `removed`.
+    fn mesh_line(&self, removed: &[bool]) -> Option<String> {
+        let ids: Vec<&str> = (self.mesh_walls.iter())
+            .filter(|(w, _)| !removed[*w])
+            .map(|(_, id)| id.as_str())
+            .collect();
+        (!ids.is_empty()).then(|| {
+            format!(
+                "{} mesh n_meshes {} meshes {} {}",
+                self.mesh_fix.0,
+                ids.len(),
+                ids.join(" "),
+                self.mesh_fix.1
+            )
+        })
+    }
 }
 
 /// One `fix wall/gran` per wall (six for a box); then gravity and the integrator.
@@ -459,7 +485,10 @@ fn wall_section(
         meshes: Vec::new(),
         moves: Vec::new(),
         fixes: Vec::new(),
+        mesh_walls: Vec::new(),
+        mesh_fix: Default::default(),
     };
+    let mut mesh_limits = Vec::new();
     let axes = ["x", "y", "z"];
     let d = &scene.domain;
     let t_total = stage_duration(&scene.stages);
@@ -566,16 +595,22 @@ fn wall_section(
         let path = out.join(&file);
         std::fs::write(&path, stl).map_err(|e| (path.clone(), e))?;
         walls.meshes.push(path);
-        let _ = writeln!(
-            s,
-            "fix mesh_{id} all mesh/surface file {file} type {ty}\n\
-             fix wall_{id} all wall/gran {} mesh n_meshes 1 meshes mesh_{id} {settings}",
-            model(plan)
-        );
-        walls
-            .fixes
-            .push(vec![format!("wall_{id}"), format!("mesh_{id}")]);
+        let _ = writeln!(s, "fix mesh_{id} all mesh/surface file {file} type {ty}");
+        walls.fixes.push(vec![format!("mesh_{id}")]);
+        walls.mesh_walls.push((w, format!("mesh_{id}")));
+        mesh_limits.extend(limits);
         move_mesh(w, &id, wall, &mut walls.moves, warnings);
+    }
+    let limit = one_setting(&mesh_limits, "limit_force", "the mesh walls", warnings);
+    walls.mesh_fix = (
+        format!("fix {MESH_FIX} all wall/gran {}", model(plan)),
+        format!(
+            "absolute_damping off limitForce {} tangential_damping off",
+            on_off(limit)
+        ),
+    );
+    if let Some(line) = walls.mesh_line(&vec![false; scene.walls.len()]) {
+        let _ = writeln!(s, "{line}");
     }
     let rotating = |w: &crate::scene::Wall| {
         (w.motions.iter()).any(|m| matches!(m.kind, MotionKind::Rotate { .. }))
@@ -783,10 +818,25 @@ fn run_section(
                         live[k] = Live::Done;
                     }
                 }
+                let mesh = walls.mesh_walls.iter().any(|(x, _)| *x == w);
+                if mesh {
+                    let _ = writeln!(s, "unfix {MESH_FIX}");
+                }
                 for f in &walls.fixes[w] {
                     let _ = writeln!(s, "unfix {f}");
                 }
                 removed[w] = true;
+                if let Some(line) = walls.mesh_line(&removed).filter(|_| mesh) {
+                    // The other meshes' wall contacts start afresh (their tangential
+                    // history is lost); demdeck keeps it.
+                    let _ = writeln!(s, "{line}");
+                    warnings.push(format!(
+                        "remove wall {}: LIGGGHTS has one wall/gran fix for all meshes, \
+                         re-created without it, so the other mesh walls' contacts lose their \
+                         tangential history there",
+                        scene.walls.get_index(w).map_or("?", |x| x.0)
+                    ));
+                }
                 continue;
             }
             Stage::Run { duration, .. } => t + duration,

@@ -40,6 +40,27 @@ pub fn series_png(
     })
 }
 
+/// Two line series on one chart (e.g. two codes' curves): `a` in blue, `b` in red, named
+/// in the title, which says which is which.
+pub fn two_series_png(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    a: (&str, &[(f64, f64)]),
+    b: (&str, &[(f64, f64)]),
+) -> Result<(), PlotError> {
+    check(path, a.1, "the first series")?;
+    check(path, b.1, "the second series")?;
+    let all: Vec<(f64, f64)> = a.1.iter().chain(b.1).copied().collect();
+    let title = format!("{title} (blue: {}, red: {})", a.0, b.0);
+    draw(path, &title, x_label, y_label, bounds(&all), |chart| {
+        chart.draw_series(LineSeries::new(a.1.iter().copied(), BLUE.stroke_width(2)))?;
+        chart.draw_series(LineSeries::new(b.1.iter().copied(), RED.stroke_width(1)))?;
+        Ok(())
+    })
+}
+
 /// Points as dots with a line through `line` (e.g. a fit's two end points) on top.
 pub fn scatter_with_line_png(
     path: &Path,
