@@ -218,11 +218,19 @@ fn validate(cases: Vec<String>, root: PathBuf) -> ExitCode {
         eprintln!("error: {}", validate::INSTALL_HINT);
         return ExitCode::FAILURE;
     }
-    let all = validate::case_names(&root);
+    let demdeck = match std::env::current_exe() {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: cannot locate the demdeck executable: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let opts = validate::Options::in_repository(&root, demdeck);
+    let all = validate::case_names(&opts.cases);
     if all.is_empty() {
         eprintln!(
             "error: no validation cases in {}; run from the repository root or give --root",
-            root.join("validation/cases").display()
+            opts.cases.display()
         );
         return ExitCode::FAILURE;
     }
@@ -231,17 +239,6 @@ fn validate(cases: Vec<String>, root: PathBuf) -> ExitCode {
         eprintln!("error: no case `{bad}`; the cases are: {}", all.join(", "));
         return ExitCode::from(EXIT_BAD_DECK);
     }
-    let demdeck = match std::env::current_exe() {
-        Ok(p) => p,
-        Err(e) => {
-            eprintln!("error: cannot locate the demdeck executable: {e}");
-            return ExitCode::FAILURE;
-        }
-    };
-    let opts = validate::Options {
-        root: root.clone(),
-        demdeck,
-    };
     let mut results = Vec::new();
     let mut failed = false;
     for name in &cases {
@@ -267,7 +264,7 @@ fn validate(cases: Vec<String>, root: PathBuf) -> ExitCode {
         }
     }
     let command = format!("demdeck validate {}", cases.join(" "));
-    match validate::write_report(&root, &results, command.trim()) {
+    match validate::write_report(&opts, &results, command.trim()) {
         Ok(p) => println!("report: {}", p.display()),
         Err(e) => {
             eprintln!("error: cannot write the report: {e}");

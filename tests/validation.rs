@@ -10,17 +10,16 @@
 //! are ignored, run them with `demdeck validate slump drum vibrating_plate` or
 //! `cargo test --release --test validation -- --ignored`.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 fn case(name: &str) {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let opts = demdeck::validate::Options {
-        root: root.clone(),
-        demdeck: PathBuf::from(env!("CARGO_BIN_EXE_demdeck")),
-    };
+    let opts = demdeck::validate::Options::in_repository(
+        Path::new(env!("CARGO_MANIFEST_DIR")),
+        PathBuf::from(env!("CARGO_BIN_EXE_demdeck")),
+    );
     let r = demdeck::validate::run_case(name, &opts).unwrap_or_else(|e| panic!("case {name}: {e}"));
     println!("{}", r.markdown);
-    let _ = demdeck::validate::write_report(&root, &[], "cargo test --release --test validation");
+    let _ = demdeck::validate::write_report(&opts, &[], "cargo test --release --test validation");
     assert!(r.passed(), "case {name}:\n{}", r.failures().join("\n"));
 }
 
@@ -66,4 +65,22 @@ fn drum() {
 #[ignore = "bulk case, minutes per code: `demdeck validate vibrating_plate`"]
 fn vibrating_plate() {
     case("vibrating_plate");
+}
+
+/// The committed LIGGGHTS input of every case, the bulk ones included, is what the deck
+/// exports now (no LIGGGHTS run: this guards the export of moving and finite walls in CI).
+#[test]
+fn committed_exports_are_current() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    // Exports go to a scratch folder: the case tests use target/validation/ concurrently.
+    let opts = demdeck::validate::Options {
+        work: std::env::temp_dir().join(format!("demdeck-exports-{}", std::process::id())),
+        ..demdeck::validate::Options::in_repository(&root, PathBuf::new())
+    };
+    let names = demdeck::validate::case_names(&opts.cases);
+    assert!(names.len() >= 8, "cases: {names:?}");
+    for name in &names {
+        demdeck::validate::export_case(name, &opts).unwrap_or_else(|e| panic!("{e}"));
+    }
+    let _ = std::fs::remove_dir_all(&opts.work);
 }

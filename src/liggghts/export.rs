@@ -321,9 +321,10 @@ fn contact_section(
 ) {
     let _ = writeln!(
         s,
-        "units si\natom_style granular\natom_modify map array\nboundary f f f\nnewton off\n\
+        "units si\natom_style granular\natom_modify map array\nboundary {}\nnewton off\n\
          communicate single vel yes\nprocessors * * 1\nread_data {DATA}\n\
          neighbor {:e} bin\nneigh_modify delay 0\n",
+        scene.periodic.map(|p| if p { "p" } else { "f" }).join(" "),
         scene.skin
     );
     let _ = writeln!(s, "# Atom types:");

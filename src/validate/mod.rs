@@ -24,12 +24,25 @@ pub const INSTALL_HINT: &str = "LIGGGHTS is not installed (no `liggghts` on PATH
     validation runs it. Install it with `bash tools/setup.sh` or `apt-get install -y liggghts` \
     (Debian/Ubuntu package, LIGGGHTS 3.8.0).";
 
-/// Where the cases are and what runs demdeck.
+/// Where the cases are, where their runs go, and what runs demdeck.
 pub struct Options {
-    /// The repository root: `validation/cases/` is read, `target/validation/` written.
-    pub root: PathBuf,
+    /// The case folders (`validation/cases/`).
+    pub cases: PathBuf,
+    /// Where each case's runs, report and plots go (`target/validation/`).
+    pub work: PathBuf,
     /// The demdeck executable.
     pub demdeck: PathBuf,
+}
+
+impl Options {
+    /// The repository's layout under `root`.
+    pub fn in_repository(root: &Path, demdeck: PathBuf) -> Options {
+        Options {
+            cases: root.join("validation/cases"),
+            work: root.join("target/validation"),
+            demdeck,
+        }
+    }
 }
 
 /// One compared quantity with its verdict.
@@ -80,9 +93,9 @@ pub fn liggghts_available() -> bool {
         .is_ok()
 }
 
-/// The case folders under `validation/cases/`, sorted.
-pub fn case_names(root: &Path) -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(root.join("validation/cases"))
+/// The case folders in `cases`, sorted.
+pub fn case_names(cases: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(cases)
         .map(|d| {
             d.flatten()
                 .filter(|e| e.path().join("case.toml").exists())
@@ -111,10 +124,20 @@ fn run(cmd: &mut Command, what: &str) -> Result<Real, String> {
     Ok(t0.elapsed().as_secs_f64())
 }
 
-/// Export, run both codes, measure, compare, write the case's report and plots.
-pub fn run_case(name: &str, opts: &Options) -> Result<CaseResult, String> {
-    let dir = opts.root.join("validation/cases").join(name);
-    let work = opts.root.join("target/validation").join(name);
+/// A case's scene and its fresh export into `target/validation/<case>/liggghts/`.
+pub struct Exported {
+    pub toml: CaseToml,
+    pub scene: crate::scene::Scene,
+    pub report: liggghts::ExportReport,
+    pub work: PathBuf,
+    pub deck: PathBuf,
+}
+
+/// Export case `name` afresh (clearing its work folder) and check that the committed
+/// export in `validation/cases/<case>/` is the same: an error names the stale file.
+pub fn export_case(name: &str, opts: &Options) -> Result<Exported, String> {
+    let dir = opts.cases.join(name);
+    let work = opts.work.join(name);
     let deck = dir.join("case.deck");
     let toml = CaseToml::read(&dir.join("case.toml"))?;
     let (_, built) = crate::scene::load(&deck, &[]);
@@ -125,6 +148,25 @@ pub fn run_case(name: &str, opts: &Options) -> Result<CaseResult, String> {
     let _ = std::fs::remove_dir_all(&work);
     let report = liggghts::export(&scene, &lig_dir).map_err(|e| e.to_string())?;
     stale_check(name, &deck, &dir, &lig_dir, &toml)?;
+    Ok(Exported {
+        toml,
+        scene,
+        report,
+        work,
+        deck,
+    })
+}
+
+/// Export, run both codes, measure, compare, write the case's report and plots.
+pub fn run_case(name: &str, opts: &Options) -> Result<CaseResult, String> {
+    let Exported {
+        toml,
+        scene,
+        report,
+        work,
+        deck,
+    } = export_case(name, opts)?;
+    let lig_dir = work.join("liggghts");
     let dump = toml.str("dump");
     let file = &(report.dumps.iter())
         .find(|d| d.name == dump)
@@ -158,7 +200,7 @@ pub fn run_case(name: &str, opts: &Options) -> Result<CaseResult, String> {
     let (measured, curves) = measures::measure(name, &scene, &runs)
         .ok_or_else(|| format!("no measurement is defined for case `{name}`"))??;
     let rows = compare(name, &toml, measured)?;
-    let plots = plot(&work, name, &curves);
+    let plots = plot(&work, &curves);
     let markdown = section(name, &toml, &rows, wall_demdeck, wall_liggghts, &plots);
     std::fs::write(work.join("report.md"), &markdown).map_err(|e| e.to_string())?;
     Ok(CaseResult {
@@ -230,7 +272,7 @@ fn compare(name: &str, toml: &CaseToml, measured: Vec<Measured>) -> Result<Vec<R
 }
 
 /// PNG plots of both codes' curves; returns the files written (relative to the case).
-fn plot(work: &Path, name: &str, curves: &[Curve]) -> Vec<String> {
+fn plot(work: &Path, curves: &[Curve]) -> Vec<String> {
     let mut files = Vec::new();
     for c in curves {
         let file = format!("{}.png", c.file);
@@ -294,14 +336,14 @@ fn section(
     md
 }
 
-/// `target/validation/report.md` from every case report present (plots linked relative to
-/// it), with a summary table of the cases in `results` first.
+/// `report.md` in `opts.work` from every case report present there (plots linked relative
+/// to it), with a summary table of the cases in `results` first.
 pub fn write_report(
-    root: &Path,
+    opts: &Options,
     results: &[CaseResult],
     command: &str,
 ) -> std::io::Result<PathBuf> {
-    let base = root.join("target/validation");
+    let base = &opts.work;
     let mut md = format!(
         "# demdeck vs LIGGGHTS 3.8\n\nGenerated by `{command}`; difference = |demdeck - \
          LIGGGHTS| (relative unless marked otherwise).\n\n"
@@ -319,12 +361,12 @@ pub fn write_report(
         }
         md.push('\n');
     }
-    for name in case_names(root) {
+    for name in case_names(&opts.cases) {
         if let Ok(s) = std::fs::read_to_string(base.join(&name).join("report.md")) {
             md.push_str(&s);
         }
     }
-    std::fs::create_dir_all(&base)?;
+    std::fs::create_dir_all(base)?;
     let path = base.join("report.md");
     std::fs::write(&path, md)?;
     Ok(path)
