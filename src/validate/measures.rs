@@ -41,12 +41,11 @@ pub struct Curve {
     pub liggghts: Vec<(Real, Real)>,
 }
 
-/// The quantities and curves of case `name`; `None` for a case this module does not know.
-pub fn measure(
-    name: &str,
-    scene: &Scene,
-    r: &Runs,
-) -> Option<Result<(Vec<Measured>, Vec<Curve>), String>> {
+/// What a case compares and plots.
+pub type Measurement = (Vec<Measured>, Vec<Curve>);
+
+/// The quantities and curves of case `name` (an error for a case this module does not know).
+pub fn measure(name: &str, scene: &Scene, r: &Runs) -> Result<Measurement, String> {
     let mut curves = vec![curve(
         "energy",
         "kinetic energy (translation + rotation)",
@@ -125,9 +124,9 @@ pub fn measure(
             }));
             vibrating_plate(scene, r)
         }
-        _ => return None,
+        _ => return Err(format!("no measurement is defined for case `{name}`")),
     };
-    Some(measured.map(|m| (m, curves)))
+    Ok((measured?, curves))
 }
 
 fn curve(

@@ -197,8 +197,7 @@ pub fn run_case(name: &str, opts: &Options) -> Result<CaseResult, String> {
         liggghts: liggghts::read_custom(&lig_dir.join(file), scene.timestep)
             .map_err(|e| e.to_string())?,
     };
-    let (measured, curves) = measures::measure(name, &scene, &runs)
-        .ok_or_else(|| format!("no measurement is defined for case `{name}`"))??;
+    let (measured, curves) = measures::measure(name, &scene, &runs)?;
     let rows = compare(name, &toml, measured)?;
     let plots = plot(&work, &curves);
     let markdown = section(name, &toml, &rows, wall_demdeck, wall_liggghts, &plots);
