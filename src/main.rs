@@ -239,7 +239,6 @@ fn validate(cases: Vec<String>, root: PathBuf) -> ExitCode {
         eprintln!("error: no case `{bad}`; the cases are: {}", all.join(", "));
         return ExitCode::from(EXIT_BAD_DECK);
     }
-    let mut results = Vec::new();
     let mut failed = false;
     for name in &cases {
         eprintln!("{name}: running LIGGGHTS, then demdeck ...");
@@ -255,7 +254,6 @@ fn validate(cases: Vec<String>, root: PathBuf) -> ExitCode {
                     println!("  {f}");
                 }
                 failed |= !r.passed();
-                results.push(r);
             }
             Err(e) => {
                 println!("{name}: ERROR {e}");
@@ -264,7 +262,7 @@ fn validate(cases: Vec<String>, root: PathBuf) -> ExitCode {
         }
     }
     let command = format!("demdeck validate {}", cases.join(" "));
-    match validate::write_report(&opts, &results, command.trim()) {
+    match validate::write_report(&opts, command.trim()) {
         Ok(p) => println!("report: {}", p.display()),
         Err(e) => {
             eprintln!("error: cannot write the report: {e}");

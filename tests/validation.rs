@@ -19,7 +19,7 @@ fn case(name: &str) {
     );
     let r = demdeck::validate::run_case(name, &opts).unwrap_or_else(|e| panic!("case {name}: {e}"));
     println!("{}", r.markdown);
-    let _ = demdeck::validate::write_report(&opts, &[], "cargo test --release --test validation");
+    let _ = demdeck::validate::write_report(&opts, "cargo test --release --test validation");
     assert!(r.passed(), "case {name}:\n{}", r.failures().join("\n"));
 }
 
