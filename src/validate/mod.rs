@@ -84,13 +84,17 @@ impl CaseResult {
     }
 }
 
-/// Is `liggghts` on PATH?
+/// Is `liggghts` on PATH? (Looked up, not run: LIGGGHTS writes `log.liggghts` wherever it
+/// starts.)
 pub fn liggghts_available() -> bool {
-    Command::new("liggghts")
-        .arg("-h")
-        .stdin(std::process::Stdio::null())
-        .output()
-        .is_ok()
+    std::env::var_os("PATH").is_some_and(|path| {
+        std::env::split_paths(&path).any(|dir| {
+            std::fs::metadata(dir.join("liggghts")).is_ok_and(|m| {
+                m.is_file()
+                    && std::os::unix::fs::PermissionsExt::mode(&m.permissions()) & 0o111 != 0
+            })
+        })
+    })
 }
 
 /// The case folders in `cases`, sorted.
