@@ -17,3 +17,4 @@ pub mod output;
 pub mod restart;
 pub mod run;
 pub mod scene;
+pub mod validate;
