@@ -115,6 +115,17 @@ pub struct Outcome {
     pub parallel: bool,
 }
 
+/// One zone of the parallel pass 1: particles `z0..z1` with their slices of the forces,
+/// torques, slot history and cross buffer.
+struct ZoneTask<'a> {
+    z0: usize,
+    z1: usize,
+    f: &'a mut [Vec3],
+    t: &'a mut [Vec3],
+    hist: &'a mut [Vec3],
+    cross: &'a mut [SlotForce],
+}
+
 /// Read-only per-particle arrays.
 #[derive(Clone, Copy)]
 struct Consts<'a> {
@@ -190,6 +201,37 @@ fn row<const T: bool, const R: bool, const P: bool>(
     }
 }
 
+/// Row i's pairs: the j-side terms of partners in its zone scatter into `f`/`t` (slices
+/// starting at particle `base`), those of partners in later zones go to `out` (row i's
+/// cross entries); i's own sums are added last, to f[i].
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn pairs_of<const T: bool, const R: bool, const P: bool>(
+    c: &Pass,
+    k: &Consts,
+    vw: (&[Vec3], &[Vec3]),
+    i: usize,
+    base: usize,
+    (inside, beyond): (&[u32], &[u32]),
+    hist: &mut [Vec3],
+    (f, t): (&mut [Vec3], &mut [Vec3]),
+    out: &mut [SlotForce],
+    worst: &mut Worst,
+) {
+    let mut own = (Vec3::zeros(), Vec3::zeros());
+    let (hi, hb) = hist.split_at_mut(inside.len());
+    row::<T, R, P>(c, k, vw, i, inside, hi, worst, &mut own, |_, j, pf| {
+        f[j - base] -= pf.f;
+        t[j - base] += pf.tj;
+    });
+    out.fill(SlotForce::default());
+    row::<T, R, P>(c, k, vw, i, beyond, hb, worst, &mut own, |s, _, pf| {
+        out[s] = SlotForce { f: pf.f, t: pf.tj };
+    });
+    f[i - base] += own.0;
+    t[i - base] += own.1;
+}
+
 /// All zones in order, each particle finished right after its row: when row i is reached,
 /// the rows of its zone below it have scattered into f[i] and the earlier zones have
 /// written its cross terms, so f[i] is complete. The sums are those of [`parallel`].
@@ -226,42 +268,21 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
             nl.start[i] as usize..nl.split[i] as usize,
             nl.split[i] as usize..nl.start[i + 1] as usize,
         );
-        let mut own = (Vec3::zeros(), Vec3::zeros());
-        let (hi, hb) = nl.hist[inside.start..beyond.end].split_at_mut(inside.len());
-        row::<T, R, P>(
-            c,
-            &k,
-            (v, w),
-            i,
-            &nl.pj[inside],
-            hi,
-            &mut pairs,
-            &mut own,
-            |_, j, pf| {
-                f[j] -= pf.f;
-                torque[j] += pf.tj;
-            },
-        );
         let e = nl.cross0[i] as usize;
-        let out = &mut a.cross[e..e + beyond.len()];
-        out.fill(SlotForce::default());
-        row::<T, R, P>(
+        pairs_of::<T, R, P>(
             c,
             &k,
             (v, w),
             i,
-            &nl.pj[beyond],
-            hb,
+            0,
+            (&nl.pj[inside.clone()], &nl.pj[beyond.clone()]),
+            &mut nl.hist[inside.start..beyond.end],
+            (f, torque),
+            &mut a.cross[e..e + beyond.len()],
             &mut pairs,
-            &mut own,
-            |s, _, pf| {
-                out[s] = SlotForce { f: pf.f, t: pf.tj };
-            },
         );
-        f[i] += own.0;
-        torque[i] += own.1;
         let (fx, tx) = cross_terms(
-            &a.cross,
+            a.cross,
             &nl.cin[nl.cin0[i] as usize..nl.cin0[i + 1] as usize],
         );
         f[i] = fx + f[i];
@@ -341,58 +362,37 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
         hr = rest;
         let (cz, rest) = std::mem::take(&mut cr).split_at_mut((cross0[z1] - cross0[z0]) as usize);
         cr = rest;
-        tasks.push((z0, z1, fz, tz, hz, cz));
+        tasks.push(ZoneTask {
+            z0,
+            z1,
+            f: fz,
+            t: tz,
+            hist: hz,
+            cross: cz,
+        });
     }
     let (vr, wr) = (&*v, &*w);
-    let zone = |(z0, z1, f, t, h, out): (
-        usize,
-        usize,
-        &mut [Vec3],
-        &mut [Vec3],
-        &mut [Vec3],
-        &mut [SlotForce],
-    )| {
+    let zone = |z: ZoneTask| {
         let mut worst = Worst::NONE;
-        let (s0, e0) = (start[z0] as usize, cross0[z0] as usize);
-        for i in z0..z1 {
+        let (s0, e0) = (start[z.z0] as usize, cross0[z.z0] as usize);
+        for i in z.z0..z.z1 {
             let (inside, beyond) = (
                 start[i] as usize..split[i] as usize,
                 split[i] as usize..start[i + 1] as usize,
             );
-            let mut own = (Vec3::zeros(), Vec3::zeros());
-            let (hi, hb) = h[inside.start - s0..beyond.end - s0].split_at_mut(inside.len());
-            row::<T, R, P>(
-                c,
-                &k,
-                (vr, wr),
-                i,
-                &pj[inside],
-                hi,
-                &mut worst,
-                &mut own,
-                |_, j, pf| {
-                    f[j - z0] -= pf.f;
-                    t[j - z0] += pf.tj;
-                },
-            );
             let e = cross0[i] as usize - e0;
-            let out = &mut out[e..e + beyond.len()];
-            out.fill(SlotForce::default());
-            row::<T, R, P>(
+            pairs_of::<T, R, P>(
                 c,
                 &k,
                 (vr, wr),
                 i,
-                &pj[beyond],
-                hb,
+                z.z0,
+                (&pj[inside.clone()], &pj[beyond.clone()]),
+                &mut z.hist[inside.start - s0..beyond.end - s0],
+                (&mut *z.f, &mut *z.t),
+                &mut z.cross[e..e + beyond.len()],
                 &mut worst,
-                &mut own,
-                |s, _, pf| {
-                    out[s] = SlotForce { f: pf.f, t: pf.tj };
-                },
             );
-            f[i - z0] += own.0;
-            t[i - z0] += own.1;
         }
         worst
     };
