@@ -1,15 +1,26 @@
 #!/usr/bin/env python3
-"""Side-by-side throughput: demdeck and LIGGGHTS on the same settled beds, in one run.
+"""Side-by-side throughput: demdeck and LIGGGHTS on the same scenes, in one run.
 
-    python3 benches/vs_liggghts.py [--scenes bed2k,bed20k] [--reps 2] [--threads 1,2]
+    python3 benches/vs_liggghts.py [--scenes bed2k,bed20k,mix,drum,plate,clumps] [--reps 2]
+                                   [--threads 1,2] [--features]
 
-For each scene both codes settle the same bed once (not timed), then the timed blocks run
-alternately (LIGGGHTS, demdeck, LIGGGHTS, demdeck, ...) for each thread/rank count. Printed
-per scene and thread count: particle-steps per second of each code (median over blocks and
-repetitions), their ratio, steps timed, demdeck's time per engine stage, and peak memory per
-particle. Needs `liggghts` and `mpirun` on PATH (tools/setup.sh installs them) and a release
-build (`cargo build --release`). LIGGGHTS inputs: benches/liggghts/ (identical physics:
-hooke/stiffness, tangential history, rolling_friction cdt; dt 3e-6 s, skin 0.7 mm).
+Scenes:
+  bed2k, bed20k, bed100k  settled beds of 5 mm POM, periodic x y (decks/bench/bed.deck; the
+                          LIGGGHTS side is the hand-written benches/liggghts/in.settle + in.bench
+                          behind the issue's reference figures, identical physics)
+  mix                     settled bed of 5/7/10 mm POM (decks/bench/mix.deck and its export)
+  drum, plate             the shipped decks/drum.deck and decks/vibrating_plate.deck and their
+                          exports (LIGGGHTS runs their moving walls as meshes), whole runs timed
+  clumps                  demdeck only: settled bed of 10-sphere gravel clumps (decks/bench/clumps.deck)
+
+Bench decks settle first (not timed), then run a warm-up block and three timed blocks. Both
+codes run alternately (LIGGGHTS, demdeck, LIGGGHTS, demdeck, ...) for each thread/rank count.
+Printed per scene and thread count: particle-steps per second of each code (median over
+timed blocks and repetitions), their ratio, the steps timed, demdeck's time per engine
+stage, and peak memory (RSS) per particle. `--features` also runs bed2k in demdeck with
+rolling friction off and with all friction off, to show what each kernel costs.
+Needs a release build (`cargo build --release`) and, for the LIGGGHTS columns, `liggghts`
+and `mpirun` on PATH (tools/setup.sh installs them).
 """
 import argparse
 import json
@@ -23,11 +34,20 @@ import tempfile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DEMDECK = os.path.join(ROOT, "target", "release", "demdeck")
-SCENES = {
+BEDS = {
     # name: (N, L box side m, HINS top of insertion m, settle time s, steps per timed block)
     "bed2k": (2000, 0.06, 0.14, 0.4, 3000),
     "bed20k": (20000, 0.19, 0.14, 0.4, 500),
+    "bed100k": (100000, 0.42, 0.14, 0.4, 200),
 }
+DECKS = {
+    # name: (deck, timed stages: "blocks" = the last three run stages, "all" = every run)
+    "mix": ("decks/bench/mix.deck", "blocks"),
+    "drum": ("decks/drum.deck", "all"),
+    "plate": ("decks/vibrating_plate.deck", "all"),
+    "clumps": ("decks/bench/clumps.deck", "blocks"),
+}
+DEMDECK_ONLY = {"clumps"}
 LOOP = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
 
 
@@ -46,54 +66,119 @@ def liggghts_cmd(ranks, args):
     return base + args
 
 
+def demdeck(deck, threads, out, sets, timed):
+    """Run a deck; return (p-steps/s per timed stage, particles, summary, peak RSS KiB)."""
+    _, rss = run([DEMDECK, "run", os.path.join(ROOT, deck), "--quiet", "--threads", str(threads),
+                  "--out", out] + sets, ROOT)
+    s = json.load(open(os.path.join(out, "summary.json")))
+    runs = [st for st in s["stages"] if st["kind"] == "run"]
+    stages = runs[-3:] if timed == "blocks" else runs
+    n = s["particles"]
+    if timed == "all":
+        rates = [n * sum(st["steps"] for st in stages) / sum(st["wall_s"] for st in stages)]
+    else:
+        rates = [n * st["steps"] / st["wall_s"] for st in stages]
+    return rates, n, s, rss
+
+
+def loops(out, timed):
+    """LIGGGHTS p-steps/s of the timed runs, from its "Loop time" lines."""
+    blocks = [(float(m[0]), int(m[2]), int(m[3])) for m in LOOP.findall(out)]
+    if timed == "blocks":
+        return [atoms * steps / sec for sec, steps, atoms in blocks[-3:]]
+    blocks = [b for b in blocks if b[1] > 0]
+    return [sum(a * st for _, st, a in blocks) / sum(sec for sec, _, _ in blocks)]
+
+
+def stages_of(s):
+    tot = sum(s["timings_s"].values())
+    return " / ".join(f"{k} {100 * v / tot:.0f}%" for k, v in s["timings_s"].items())
+
+
+def row(scene, t, lg, dd, steps, stages, dmem, lmem):
+    lm = statistics.median(lg) if lg else float("nan")
+    dm = statistics.median(dd)
+    ratio = f"{dm / lm:.2f}x" if lg else "-"
+    lcol = f"{lm / 1e6:.2f} M" if lg else "-"
+    lmem = f"{lmem:.0f} B" if lg else "-"
+    print(f"| {scene} | {t} | {lcol} | {dm / 1e6:.2f} M | {ratio} | {steps} | {stages} | {dmem:.0f} B / {lmem} |",
+          flush=True)
+
+
+def bed(scene, threads, reps, have_liggghts, sets=(), label=None):
+    n, box, hins, tset, nt = BEDS[scene]
+    work = tempfile.mkdtemp(prefix=f"demdeck-bench-{scene}-")
+    for f in ("in.settle", "in.bench", "material.in"):
+        shutil.copy(os.path.join(ROOT, "benches", "liggghts", f), work)
+    if have_liggghts:
+        run(liggghts_cmd(1, ["-in", "in.settle", "-var", "N", str(n), "-var", "L", str(box), "-var", "HINS",
+                            str(hins), "-var", "DTS", "5e-6", "-var", "NSET", str(round(tset / 5e-6)),
+                            "-var", "TAG", scene]), work)
+    sets = ["--set", f"N={n}", "--set", f"L={box}", "--set", f"HINS={hins}", "--set", f"TSET={tset}",
+            "--set", f"NT={nt}"] + list(sets)
+    for t in threads:
+        lg, dd, lrss, drss, s = [], [], 0, 0, None
+        for _ in range(reps):
+            if have_liggghts:
+                out, rss = run(liggghts_cmd(t, ["-in", "in.bench", "-var", "TAG", scene, "-var", "NT", str(nt)]), work)
+                lg += loops(out, "blocks")
+                lrss = max(lrss, rss)
+            rates, _, s, rss = demdeck("decks/bench/bed.deck", t, os.path.join(work, f"dd{t}"), sets, "blocks")
+            dd += rates
+            drss = max(drss, rss)
+        row(label or f"{scene} ({n})", t, lg, dd, f"3 x {nt}", stages_of(s), drss * 1024 / n, lrss * 1024 / n)
+    shutil.rmtree(work, ignore_errors=True)
+
+
+def deck_scene(scene, threads, reps, have_liggghts):
+    deck, timed = DECKS[scene]
+    work = tempfile.mkdtemp(prefix=f"demdeck-bench-{scene}-")
+    with_lg = have_liggghts and scene not in DEMDECK_ONLY
+    if with_lg:
+        lgdir = os.path.join(work, "liggghts")
+        run([DEMDECK, "liggghts", os.path.join(ROOT, deck), "-o", lgdir], ROOT)
+    for t in threads:
+        lg, dd, lrss, drss, s, n = [], [], 0, 0, None, 1
+        for _ in range(reps):
+            if with_lg:
+                out, rss = run(liggghts_cmd(t, ["-in", "in.liggghts", "-echo", "none"]), lgdir)
+                lg += loops(out, timed)
+                lrss = max(lrss, rss)
+            rates, n, s, rss = demdeck(deck, t, os.path.join(work, f"dd{t}"), [], timed)
+            dd += rates
+            drss = max(drss, rss)
+        runs = [st for st in s["stages"] if st["kind"] == "run"]
+        steps = f"3 x {runs[-1]['steps']}" if timed == "blocks" else f"{sum(st['steps'] for st in runs)} (whole run)"
+        row(f"{scene} ({n})", t, lg, dd, steps, stages_of(s), drss * 1024 / n, lrss * 1024 / n)
+    shutil.rmtree(work, ignore_errors=True)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenes", default="bed2k")
     ap.add_argument("--reps", type=int, default=2)
     ap.add_argument("--threads", default="1,2")
+    ap.add_argument("--features", action="store_true")
     a = ap.parse_args()
     threads = [int(t) for t in a.threads.split(",")]
     if not os.path.exists(DEMDECK):
         sys.exit("build first: cargo build --release")
-    if shutil.which("liggghts") is None:
-        sys.exit("liggghts not found: bash tools/setup.sh")
-    machine = f"{os.cpu_count()} cores, {subprocess.run(['uname', '-m'], capture_output=True, text=True).stdout.strip()}"
-    print(f"# demdeck vs LIGGGHTS 3.8.0, {machine}; medians of timed blocks x {a.reps} repetitions\n")
-    print("| scene | threads/ranks | LIGGGHTS p-steps/s | demdeck p-steps/s | ratio | steps timed | contacts per particle LIGGGHTS / demdeck | demdeck stages (neighbor/pair/walls/integrate) | peak memory demdeck / LIGGGHTS per particle |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    have_liggghts = shutil.which("liggghts") is not None
+    if not have_liggghts:
+        print("liggghts not found (bash tools/setup.sh installs it): demdeck columns only\n")
+    cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
+    print(f"# demdeck vs LIGGGHTS 3.8.0 on {os.cpu_count()} cores ({cpu}); medians of timed blocks x {a.reps} repetitions\n")
+    print("| scene (particles) | threads/ranks | LIGGGHTS p-steps/s | demdeck p-steps/s | ratio | steps timed | demdeck stages | peak RSS per particle demdeck / LIGGGHTS |")
+    print("|---|---|---|---|---|---|---|---|")
     for scene in a.scenes.split(","):
-        n, box, hins, tset, nt = SCENES[scene]
-        work = tempfile.mkdtemp(prefix=f"demdeck-bench-{scene}-")
-        for f in ("in.settle", "in.bench", "material.in"):
-            shutil.copy(os.path.join(ROOT, "benches", "liggghts", f), work)
-        nset = round(tset / 5e-6)
-        run(liggghts_cmd(1, ["-in", "in.settle", "-var", "N", str(n), "-var", "L", str(box), "-var", "HINS", str(hins),
-                            "-var", "DTS", "5e-6", "-var", "NSET", str(nset), "-var", "TAG", scene]), work)
-        sets = ["--set", f"N={n}", "--set", f"L={box}", "--set", f"HINS={hins}", "--set", f"TSET={tset}", "--set", f"NT={nt}"]
-        for t in threads:
-            lg, dd, lrss, drss, stages, lcn, dcn = [], [], 0, 0, None, float("nan"), float("nan")
-            for _ in range(a.reps):
-                out, rss = run(liggghts_cmd(t, ["-in", "in.bench", "-var", "TAG", scene, "-var", "NT", str(nt)]), work)
-                blocks = [(float(m[0]), int(m[2]), int(m[3])) for m in LOOP.findall(out)][1:]  # first: warm-up
-                lg += [atoms * steps / sec for sec, steps, atoms in blocks]
-                lrss = max(lrss, rss)
-                thermo = [l.split() for l in out.splitlines() if re.match(r"^\s*\d+\s+\d+\s+\S+\s+\S+\s+\S+\s*$", l)]
-                lcn = float(thermo[-1][3]) if thermo else float("nan")
-                odir = os.path.join(work, f"dd{t}")
-                _, rss = run([DEMDECK, "run", os.path.join(ROOT, "decks", "bench", "bed.deck"), "--quiet",
-                              "--threads", str(t), "--out", odir] + sets, ROOT)
-                s = json.load(open(os.path.join(odir, "summary.json")))
-                timed = [st for st in s["stages"] if st["kind"] == "run"][2:]  # settle, warm-up
-                dd += [s["particles"] * st["steps"] / st["wall_s"] for st in timed]
-                # demdeck counts each contact once, walls included: per particle, both ends.
-                dcn = 2 * s["measures"]["contacts"]["value"] / s["particles"]
-                drss = max(drss, rss)
-                tot = sum(s["timings_s"].values())
-                stages = "/".join(f"{100 * v / tot:.0f}%" for v in s["timings_s"].values())
-            lm, dm = statistics.median(lg), statistics.median(dd)
-            print(f"| {scene} ({n}) | {t} | {lm / 1e6:.2f} M | {dm / 1e6:.2f} M | {dm / lm:.2f}x | 3 x {nt} | {lcn:.2f} / {dcn:.2f} | {stages} | "
-                  f"{drss * 1024 / n:.0f} B / {lrss * 1024 / n:.0f} B |")
-        shutil.rmtree(work, ignore_errors=True)
+        if scene in BEDS:
+            bed(scene, threads, a.reps, have_liggghts)
+        else:
+            deck_scene(scene, threads, a.reps, have_liggghts)
+    if a.features:
+        for label, sets in (("bed2k, rolling friction off", ["--set", "MUROLL=0"]),
+                            ("bed2k, all friction off", ["--set", "MUROLL=0", "--set", "MU_PP=0", "--set", "MU_PW=0"])):
+            bed("bed2k", threads[:1], a.reps, False, sets, label)
 
 
 if __name__ == "__main__":

@@ -440,6 +440,7 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
     for note in &plan.notes {
         let _ = writeln!(o, "  {note}");
     }
+    let _ = writeln!(o, "  force pass: {}", force_pass(spheres, plan.clumps));
     let _ = writeln!(
         o,
         "  memory estimate: {:.1} MiB (about {} bytes per sphere)",
@@ -447,4 +448,30 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
         BYTES_PER_PARTICLE
     );
     o
+}
+
+/// The force pass `spheres` particles get (see `engine/forces.rs`), in words.
+fn force_pass(spheres: usize, clumps: bool) -> String {
+    use crate::engine::neighbor::{ZONED_FROM, ZONES};
+    let finish = if clumps {
+        "walls and gravity, then the bodies sum their members and kick"
+    } else {
+        "walls, gravity, second half kick"
+    };
+    if spheres < ZONED_FROM {
+        format!(
+            "sequential, each particle finished ({finish}) right after its pair row (below \
+             {ZONED_FROM} particles)"
+        )
+    } else {
+        let order = if clumps {
+            "members in insertion order"
+        } else {
+            "particles kept in grid-cell order (re-sorted at each neighbour build)"
+        };
+        format!(
+            "zoned: {order}; {ZONES} zones run in parallel with --threads > 1, else one \
+             sequential pass, the same numbers either way ({finish})"
+        )
+    }
 }
