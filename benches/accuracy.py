@@ -93,7 +93,7 @@ CASES = {
         deck="decks/bench/slump_small.deck", measure="pile", unit="deg",
         what="static angle of repose (reduced slump)",
         base=dict(kn=1e5, dtfrac=0.05, skin=0.5e-3), ref_dtfrac=0.01, ref_label="t_n/100",
-        seeds=[2018], exact=None),
+        seeds=[2018, 2019, 2020], exact=None),
 }
 
 
@@ -314,12 +314,16 @@ def markdown(table, meta):
         for r in t["rows"]:
             run = r["run"]
             notes = []
-            if run.get("rc") not in (0, None):
-                notes.append(f"exit {run['rc']}")
+            failed = run.get("rc") not in (0, None)
+            if failed:
+                why = [l.strip() for l in run.get("tail", "").splitlines() if l.strip().startswith("error:")]
+                notes.append(f"exit {run['rc']}" + (f": {why[0][len('error:'):].strip()}" if why else ""))
             if run.get("lost"):
                 notes.append(f"{run['lost']} lost")
             if run.get("std") is not None and c["unit"]:
-                notes.append(f"std {run['std']:.2g}{u} ({'over samples' if case == 'drum' else 'over sectors'})")
+                n = 8 if case == "slump" else (run.get("samples") or (91 if case == "drumlong" else 11))
+                notes.append(f"std {run['std']:.2g}{u} over {n} {'sectors' if case == 'slump' else 'samples'}"
+                             f" (std error of the mean {run['std'] / math.sqrt(n):.2g}{u})")
             if run.get("skipped"):
                 notes.append(run["skipped"])
             if run.get("error_msg"):
@@ -327,7 +331,8 @@ def markdown(table, meta):
             mo = run.get("max_overlap")
             out.append("| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |".format(
                 r["series"], r["label"], g(run.get("dt_s"), 4), run.get("steps", "-"),
-                g(run.get("cpu_s"), 3), "-" if r["speed50"] is None else f"{r['speed50']:.2f}x",
+                "-" if failed else g(run.get("cpu_s"), 3),
+                "-" if (r["speed50"] is None or failed) else f"{r['speed50']:.2f}x",
                 g(r["value"], 6), g(r["error"], 3), "-" if r["rel"] is None else f"{100 * r['rel']:.2g} %",
                 "-" if mo is None else f"{100 * mo:.2g} %", "; ".join(notes)))
         out.append("")
@@ -433,7 +438,12 @@ def main():
     open(os.path.join(a.work, "report.md"), "w").write(md)
     print(md)
     if a.readme and a.readme != "-":
+        # The README's copy of the plot sits next to it (out/ is not committed).
         rel_png = os.path.relpath(png, ROOT)
+        if os.path.exists(png):
+            kept = os.path.join(os.path.dirname(os.path.abspath(a.readme)), "accuracy.png")
+            shutil.copyfile(png, kept)
+            rel_png = os.path.relpath(kept, ROOT)
         cmd = "python3 benches/accuracy.py" + (f" --cases {a.cases}" if a.cases != "drop,drum,slump,drumlong" else "")
         body = "\n".join([
             f"Measured {time.strftime('%Y-%m-%d', time.gmtime())} with `{cmd}` (results and plot in "

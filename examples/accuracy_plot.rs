@@ -114,7 +114,7 @@ fn draw_panel(area: &DrawingArea<BitMapBackend, plotters::coord::Shift>, case: &
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(70)
-        .build_cartesian_2d((cmin..cmax).log_scale(), (floor / 1.5..emax * 2.0).log_scale())
+        .build_cartesian_2d((cmin..cmax).log_scale(), (floor / 1.5..emax * 60.0).log_scale())
         .unwrap();
     chart
         .configure_mesh()
@@ -123,7 +123,15 @@ fn draw_panel(area: &DrawingArea<BitMapBackend, plotters::coord::Shift>, case: &
         .label_style((FONT, 13))
         .axis_desc_style((FONT, 15))
         .y_label_formatter(&|v| format!("{v:.1e}"))
-        .x_label_formatter(&|v| format!("{v:.3}"))
+        .x_label_formatter(&|v| {
+            if *v >= 10.0 {
+                format!("{v:.0}")
+            } else if *v >= 1.0 {
+                format!("{v:.1}")
+            } else {
+                format!("{v:.2}")
+            }
+        })
         .draw()
         .unwrap();
     let base = pts.iter().find(|p| p.series == "base").copied();
@@ -208,7 +216,7 @@ fn draw_panel(area: &DrawingArea<BitMapBackend, plotters::coord::Shift>, case: &
     }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
+        .position(SeriesLabelPosition::UpperLeft)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .label_font((FONT, 12))
