@@ -88,12 +88,12 @@ CASES = {
         deck="decks/drum.deck", measure="angle", unit="deg",
         what="dynamic angle of repose, 10 s run (`--set tend=10.05`)",
         base=dict(kn=1e5, dtfrac=0.05, skin=0.5e-3, tend=10.05), ref_dtfrac=0.01, ref_label="t_n/100",
-        seeds=[8, 9], exact=None, liggghts=False),
+        seeds=[8, 9], exact=None, liggghts=False, ensembles=[(0.1, [8, 9])]),
     "slump": dict(
         deck="decks/bench/slump_small.deck", measure="pile", unit="deg",
         what="static angle of repose (reduced slump)",
         base=dict(kn=1e5, dtfrac=0.05, skin=0.5e-3), ref_dtfrac=0.01, ref_label="t_n/100",
-        seeds=[2018, 2019, 2020], exact=None),
+        seeds=[2018, 2019, 2020], exact=None, ensembles=[(0.1, [2018, 2019]), (0.02, [2018, 2019])]),
 }
 
 
@@ -118,6 +118,11 @@ def plan(case):
             runs.append((f"skin{s * 1e3:g}mm", "skin", lab, dict(base, skin=s)))
     for seed in c["seeds"]:
         runs.append((f"seed{seed}", "seed", f"seed {seed}", dict(base, seed=seed)))
+    # Other seeds at a coarser step: is its mean off the deck's step's mean beyond the scatter?
+    for f, seeds in c.get("ensembles", []):
+        for seed in seeds:
+            runs.append((f"dt{1 / f:.0f}seed{seed}", "ensemble", f"{fmt_frac(f)}, seed {seed}",
+                         dict(base, dtfrac=f, seed=seed)))
     return runs
 
 
@@ -257,6 +262,7 @@ def analyse(results):
     for case, runs in results.items():
         c = CASES[case]
         ref = runs.get("ref", {}).get("value")
+        base_frac = c["base"]["dtfrac"]
         t50 = None
         for key, series, label, settings in plan(case) + [("liggghts", "LIGGGHTS", "", {})]:
             r = runs.get(key)
@@ -291,7 +297,20 @@ def analyse(results):
             r = runs.get(f"scan{n}")
             if r and r.get("value") is not None and ref is not None:
                 scan.append((n, r["value"], abs(r["value"] - ref)))
-        table[case] = dict(rows=rows, ref=ref, scatter=scatter, nseeds=len(seeds), t50=t50, scan=scan)
+        # Seed ensembles: the deck's step (base + seeds) against each coarser step (its dt row
+        # + its ensemble rows); mean and standard error of the mean of each.
+        ens = []
+        for f, _ in c.get("ensembles", []):
+            grp = [r["value"] for r in rows if r["value"] is not None and (
+                (r["series"] == "dt" and math.isclose(r["param"]["dt"], f)) or
+                (r["series"] == "ensemble" and math.isclose(r["param"]["dt"], f)))]
+            if len(grp) > 1 and len(seeds) > 1:
+                def ms(v):
+                    m = sum(v) / len(v)
+                    sd = math.sqrt(sum((x - m) ** 2 for x in v) / (len(v) - 1))
+                    return m, sd / math.sqrt(len(v)), len(v)
+                ens.append((fmt_frac(base_frac), ms(seeds), fmt_frac(f), ms(grp)))
+        table[case] = dict(rows=rows, ref=ref, scatter=scatter, nseeds=len(seeds), t50=t50, scan=scan, ens=ens)
     return table
 
 
@@ -336,6 +355,10 @@ def markdown(table, meta):
                 g(r["value"], 6), g(r["error"], 3), "-" if r["rel"] is None else f"{100 * r['rel']:.2g} %",
                 "-" if mo is None else f"{100 * mo:.2g} %", "; ".join(notes)))
         out.append("")
+        for (la, (ma, sa, na), lb, (mb, sb, nb)) in t.get("ens", []):
+            out.append(f"Seed ensembles of {case}: {la} {ma:.2f} +- {sa:.2f}{u} (mean +- std error, {na} seeds), "
+                       f"{lb} {mb:.2f} +- {sb:.2f}{u} ({nb} seeds): difference {mb - ma:+.2f} +- "
+                       f"{math.sqrt(sa * sa + sb * sb):.2f}{u}.\n")
         if t["scan"]:
             out.append(f"Fine time-step scan of {case} (dt = t_n/k, k_n 1e5 N/m; |error| vs the reference):\n")
             out.append("| k | " + " | ".join(str(n) for n, _, _ in t["scan"][:13]) + " |")

@@ -94,27 +94,51 @@ fn split_csv(line: &str) -> Vec<String> {
     out
 }
 
-fn draw_panel(area: &DrawingArea<BitMapBackend, plotters::coord::Shift>, case: &str, unit: &str, pts: &[Pt]) {
+fn draw_panel(
+    area: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
+    case: &str,
+    unit: &str,
+    pts: &[Pt],
+) {
     let pts: Vec<&Pt> = pts
         .iter()
         .filter(|p| p.cpu.is_finite() && p.cpu > 0.0 && p.err.is_some() && p.series != "reference")
         .collect();
-    let pos: Vec<f64> = pts.iter().filter_map(|p| p.err).filter(|&e| e > 0.0).collect();
+    let pos: Vec<f64> = pts
+        .iter()
+        .filter_map(|p| p.err)
+        .filter(|&e| e > 0.0)
+        .collect();
     let emin = pos.iter().copied().fold(f64::INFINITY, f64::min);
     let emax = pos.iter().copied().fold(0.0, f64::max);
-    let (emin, emax) = if pos.is_empty() { (1e-6, 1.0) } else { (emin, emax) };
+    let (emin, emax) = if pos.is_empty() {
+        (1e-6, 1.0)
+    } else {
+        (emin, emax)
+    };
     let floor = emin / 3.0;
     let y = |e: f64| if e > 0.0 { e } else { floor };
     let cmin = pts.iter().map(|p| p.cpu).fold(f64::INFINITY, f64::min);
     let cmax = pts.iter().map(|p| p.cpu).fold(0.0, f64::max);
-    let (cmin, cmax) = if cmin.is_finite() { (cmin / 1.5, cmax * 1.5) } else { (0.1, 10.0) };
-    let u = if unit.is_empty() { "[-]".to_string() } else { format!("[{unit}]") };
+    let (cmin, cmax) = if cmin.is_finite() {
+        (cmin / 1.5, cmax * 1.5)
+    } else {
+        (0.1, 10.0)
+    };
+    let u = if unit.is_empty() {
+        "[-]".to_string()
+    } else {
+        format!("[{unit}]")
+    };
     let mut chart = ChartBuilder::on(area)
         .caption(case, (FONT, 20))
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(70)
-        .build_cartesian_2d((cmin..cmax).log_scale(), (floor / 1.5..emax * 60.0).log_scale())
+        .build_cartesian_2d(
+            (cmin..cmax).log_scale(),
+            (floor / 1.5..emax * 60.0).log_scale(),
+        )
         .unwrap();
     chart
         .configure_mesh()
@@ -147,9 +171,16 @@ fn draw_panel(area: &DrawingArea<BitMapBackend, plotters::coord::Shift>, case: &
         }
     };
     for (name, color) in styles {
-        let mut line: Vec<Pt> = pts.iter().filter(|p| p.series == name).map(|p| (*p).clone()).collect();
+        let mut line: Vec<Pt> = pts
+            .iter()
+            .filter(|p| p.series == name)
+            .map(|p| (*p).clone())
+            .collect();
         if let Some(b) = base {
-            line.push(Pt { param: base_param(name), ..b.clone() });
+            line.push(Pt {
+                param: base_param(name),
+                ..b.clone()
+            });
         }
         line.sort_by(|a, b| a.param.total_cmp(&b.param));
         let xy: Vec<(f64, f64)> = line.iter().map(|p| (p.cpu, y(p.err.unwrap()))).collect();
@@ -161,7 +192,9 @@ fn draw_panel(area: &DrawingArea<BitMapBackend, plotters::coord::Shift>, case: &
                 "kn" => "normal stiffness k_n",
                 _ => "neighbour skin",
             })
-            .legend(move |(x, yy)| PathElement::new(vec![(x, yy), (x + 20, yy)], color.stroke_width(2)));
+            .legend(move |(x, yy)| {
+                PathElement::new(vec![(x, yy), (x + 20, yy)], color.stroke_width(2))
+            });
         chart
             .draw_series(xy.iter().map(|&p| Circle::new(p, 4, color.filled())))
             .unwrap();
@@ -177,7 +210,11 @@ fn draw_panel(area: &DrawingArea<BitMapBackend, plotters::coord::Shift>, case: &
     }
     if let Some(b) = base {
         chart
-            .draw_series(std::iter::once(Circle::new((b.cpu, y(b.err.unwrap())), 7, BLACK.stroke_width(2))))
+            .draw_series(std::iter::once(Circle::new(
+                (b.cpu, y(b.err.unwrap())),
+                7,
+                BLACK.stroke_width(2),
+            )))
             .unwrap()
             .label(format!("deck's settings: {}", b.label))
             .legend(|(x, yy)| Circle::new((x + 10, yy), 5, BLACK.stroke_width(2)));
@@ -189,12 +226,20 @@ fn draw_panel(area: &DrawingArea<BitMapBackend, plotters::coord::Shift>, case: &
         .collect();
     if !seeds.is_empty() {
         chart
-            .draw_series(seeds.iter().map(|&p| Cross::new(p, 6, RGBColor(120, 120, 120).stroke_width(2))))
+            .draw_series(
+                seeds
+                    .iter()
+                    .map(|&p| Cross::new(p, 6, RGBColor(120, 120, 120).stroke_width(2))),
+            )
             .unwrap()
             .label("other seed, deck's settings (scatter)")
             .legend(|(x, yy)| Cross::new((x + 10, yy), 5, RGBColor(120, 120, 120).stroke_width(2)));
     }
-    let lig: Vec<&Pt> = pts.iter().filter(|p| p.series == "LIGGGHTS").copied().collect();
+    let lig: Vec<&Pt> = pts
+        .iter()
+        .filter(|p| p.series == "LIGGGHTS")
+        .copied()
+        .collect();
     if !lig.is_empty() {
         chart
             .draw_series(

@@ -56,13 +56,28 @@ fn rebound(frames: &[Frame]) -> Result<Stat, String> {
 fn repose_last(frames: &[Frame]) -> Result<Stat, String> {
     let f = frames.last().ok_or("empty dump")?;
     let (r, x, mass) = particles(f);
-    let p = Particles { x: &x, r: &r, mass: &mass };
-    let res = repose::static_angle(&p, Vec3::zeros(), Vec3::z(), &repose::ReposeOptions::default())
-        .map_err(|e| e.to_string())?;
+    let p = Particles {
+        x: &x,
+        r: &r,
+        mass: &mass,
+    };
+    let res = repose::static_angle(
+        &p,
+        Vec3::zeros(),
+        Vec3::z(),
+        &repose::ReposeOptions::default(),
+    )
+    .map_err(|e| e.to_string())?;
     Ok(res.angle)
 }
 
-fn drum_mean(frames: &[Frame], axis: usize, radius: f64, from: f64, every: f64) -> Result<Stat, String> {
+fn drum_mean(
+    frames: &[Frame],
+    axis: usize,
+    radius: f64,
+    from: f64,
+    every: f64,
+) -> Result<Stat, String> {
     let end = frames.last().ok_or("empty dump")?.time;
     let mut values = Vec::new();
     let mut t = from;
@@ -72,9 +87,20 @@ fn drum_mean(frames: &[Frame], axis: usize, radius: f64, from: f64, every: f64) 
             .min_by(|a, b| (a.time - t).abs().total_cmp(&(b.time - t).abs()))
             .unwrap();
         let (r, x, mass) = particles(f);
-        let p = Particles { x: &x, r: &r, mass: &mass };
-        let res = drum::dynamic_angle(&p, axis, Vec3::zeros(), radius, Vec3::z(), &drum::DrumOptions::default())
-            .map_err(|e| format!("at t = {:.4} s: {e}", f.time))?;
+        let p = Particles {
+            x: &x,
+            r: &r,
+            mass: &mass,
+        };
+        let res = drum::dynamic_angle(
+            &p,
+            axis,
+            Vec3::zeros(),
+            radius,
+            Vec3::z(),
+            &drum::DrumOptions::default(),
+        )
+        .map_err(|e| format!("at t = {:.4} s: {e}", f.time))?;
         values.push(res.angle);
         t += every;
     }
@@ -83,8 +109,12 @@ fn drum_mean(frames: &[Frame], axis: usize, radius: f64, from: f64, every: f64) 
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let dt: f64 = std::env::var("DT").ok().and_then(|s| s.parse().ok()).unwrap_or(1.0);
-    let usage = "usage: DT=STEP measure_dump rebound|repose DUMP | drum DUMP AXIS RADIUS FROM EVERY";
+    let dt: f64 = std::env::var("DT")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1.0);
+    let usage =
+        "usage: DT=STEP measure_dump rebound|repose DUMP | drum DUMP AXIS RADIUS FROM EVERY";
     if args.len() < 2 {
         eprintln!("{usage}");
         return ExitCode::from(2);
@@ -101,7 +131,9 @@ fn main() -> ExitCode {
         "rebound" => rebound(&frames),
         "repose" => repose_last(&frames),
         "drum" => match (num(2), num(3), num(4), num(5)) {
-            (Some(a), Some(r), Some(from), Some(every)) => drum_mean(&frames, a as usize, r, from, every),
+            (Some(a), Some(r), Some(from), Some(every)) => {
+                drum_mean(&frames, a as usize, r, from, every)
+            }
             _ => Err(usage.into()),
         },
         _ => Err(usage.into()),
