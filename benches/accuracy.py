@@ -30,9 +30,7 @@ resource.getrusage(RUSAGE_CHILDREN) deltas, single-threaded (`--threads 1`), und
 noisy; wall time is recorded as well.
 
 LIGGGHTS (when `liggghts` is on PATH) runs each deck once at the deck's settings: the scene
-is exported with `demdeck liggghts DECK -o DIR` (set DEMDECK_EXPORT to use another
-demdeck binary for the export only: the exporter on main leaves wall motion out, which
-makes the drum and slump meaningless; the drop needs nothing moving), run with
+is exported with `demdeck liggghts DECK -o DIR` (moving and finite walls as meshes), run with
 `liggghts -in in.liggghts`, and its dump is measured by the same measure code
 (examples/measure_dump.rs: src/measure's repose and drum, the probe's rebound logic).
 
@@ -61,7 +59,7 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 REL = os.path.join(ROOT, "target", "release")
 DEMDECK = os.environ.get("DEMDECK", os.path.join(REL, "demdeck"))
-EXPORTER = os.environ.get("DEMDECK_EXPORT", DEMDECK)
+EXPORTER = DEMDECK
 MEASURE = os.path.join(REL, "examples", "measure_dump")
 PLOT = os.path.join(REL, "examples", "accuracy_plot")
 NICE = ["nice", "-n", "15"]
@@ -194,8 +192,8 @@ def run_liggghts(case, key, settings, work):
         return dict(code="liggghts", value=None, tail=p.stdout[-1500:])
     warnings = [l for l in p.stdout.splitlines() if l.startswith("warning:")]
     if any("motion is left out" in w for w in warnings):
-        return dict(code="liggghts", value=None, skipped="the exporter left a wall motion out "
-                    "(set DEMDECK_EXPORT to a demdeck with the moving-wall export)", warnings=warnings)
+        return dict(code="liggghts", value=None, skipped="the exporter left a wall motion out",
+                    warnings=warnings)
     script = os.path.join(d, "in.liggghts")
     text = open(script).read()
     dt = float(LIG_TIMESTEP.search(text).group(1))
