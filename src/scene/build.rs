@@ -507,9 +507,10 @@ pub fn contact_durations(scene: &Scene) -> Vec<Duration> {
 /// resolved; the study uses t_n/20 (the default of `timestep auto`).
 pub const MAX_STEP_FRACTION: Real = 0.1;
 
-/// Engine memory per sphere (state, neighbour-list entries with contact history at about
-/// eight neighbours, wall history, pair-force buffer), bytes: the estimate `check` prints and
-/// the memory check uses.
+/// Engine memory per sphere (state, neighbour-list slots with contact history, wall history,
+/// cross-zone buffer), bytes: the estimate `check` prints and the memory check uses. Measured:
+/// 814 B of peak RSS per sphere for a 100,000-sphere pour, fixed process size included; a
+/// settled bed adds about 80 B (README.md, Benchmarks).
 pub const BYTES_PER_PARTICLE: usize = 900;
 
 /// Most particles one insert may ask for. Far more than a run can integrate, and insertion
