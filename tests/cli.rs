@@ -102,9 +102,13 @@ fn too_large_time_step_is_refused_by_check_with_the_safe_value() {
     );
     let deck = tmp("dtdeck").with_extension("deck");
     let text = std::fs::read_to_string(root().join("decks/drop.deck")).unwrap();
+    assert!(
+        text.contains("timestep auto fraction ${dtfrac}"),
+        "drop.deck's time step line moved"
+    );
     std::fs::write(
         &deck,
-        text.replace("timestep auto fraction 0.02", "timestep 5e-5 s"),
+        text.replace("timestep auto fraction ${dtfrac}", "timestep 5e-5 s"),
     )
     .unwrap();
     let out = demdeck()
