@@ -100,18 +100,18 @@ fn soft_contact_stops_with_a_stiffness_diagnostic_when_the_overlap_passes_10_per
 fn soft_contact_overlap_above_half_a_percent_warns_without_stopping() {
     // The drop deck with k_n 1e3 N/m: peak overlap 5.5 % of the diameter at 0.99 m/s.
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let deck = std::fs::read_to_string(root.join("decks/drop.deck")).unwrap();
-    assert!(deck.contains("kn 1e5 N/m"));
     let dir = std::env::temp_dir().join(format!("demdeck-stress-soft-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(
-        dir.join("soft.deck"),
-        deck.replace("kn 1e5 N/m", "kn 1e3 N/m"),
-    )
-    .unwrap();
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_demdeck"))
-        .args(["run", "soft.deck", "--quiet", "--out", "out"])
-        .current_dir(&dir)
+        .args([
+            "run",
+            "decks/drop.deck",
+            "--set",
+            "kn=1e3 N/m",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&dir)
+        .current_dir(root)
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
