@@ -11,7 +11,8 @@
 //! Walls with motion laws are moved to their pose at the time the forces are evaluated;
 //! `scene.periodic` axes wrap (see `periodic::check` for the period the grid needs).
 //! Results are bit-identical for any number of rayon threads: every pass computes each
-//! item independently (per pair slot or per particle) and sums in a fixed order.
+//! item independently and sums in an order fixed by the particle count alone (the force
+//! pass's zones, see `forces.rs`).
 
 pub mod bodies;
 pub mod checkpoint;

@@ -1,7 +1,8 @@
 //! Neighbour search: a uniform cell grid over the particles' bounding box (over exactly
 //! the period along periodic axes, wrapping there), Verlet half lists (each pair once,
-//! j > i, sorted by j) with a skin, the transposed index used for deterministic
-//! per-particle accumulation, and tangential history carried across builds.
+//! j > i, sorted by j) with a skin, the zones of the force pass with the index of their
+//! cross-zone slots, the grid-cell order large scenes are kept in, and tangential history
+//! carried across builds and reorderings.
 
 use super::periodic::Periodic;
 use crate::math::{Real, Vec3};
