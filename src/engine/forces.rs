@@ -137,6 +137,35 @@ struct Consts<'a> {
     inv_inertia: &'a [Real],
 }
 
+/// The state as the pass reads it, and the arrays it writes: velocities, angular
+/// velocities, forces and torques (the last two cleared).
+fn split(st: &mut State) -> (Consts<'_>, [&mut [Vec3]; 4]) {
+    let State {
+        x,
+        v,
+        w,
+        f,
+        torque,
+        radius,
+        template,
+        mass,
+        inv_mass,
+        inv_inertia,
+        ..
+    } = st;
+    f.fill(Vec3::zeros());
+    torque.fill(Vec3::zeros());
+    let k = Consts {
+        x,
+        radius,
+        template,
+        mass,
+        inv_mass,
+        inv_inertia,
+    };
+    (k, [v, w, f, torque])
+}
+
 /// Evaluate all forces into `state.f`/`state.torque` (and kick, with `pass.kick`).
 pub fn run<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) -> Outcome {
     if a.nl.zones.len() > 2 && rayon::current_num_threads() > 1 {
@@ -238,32 +267,10 @@ fn pairs_of<const T: bool, const R: bool, const P: bool>(
 fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) -> Outcome {
     let nl = &mut *a.nl;
     a.cross.resize(nl.cin.len(), SlotForce::default());
-    let State {
-        x,
-        v,
-        w,
-        f,
-        torque,
-        radius,
-        template,
-        mass,
-        inv_mass,
-        inv_inertia,
-        ..
-    } = a.state;
-    let k = Consts {
-        x,
-        radius,
-        template,
-        mass,
-        inv_mass,
-        inv_inertia,
-    };
-    f.fill(Vec3::zeros());
-    torque.fill(Vec3::zeros());
+    let (k, [v, w, f, torque]) = split(a.state);
     let (nf, ms) = (c.n_facets, c.mesh_slots);
     let (mut pairs, mut walls, mut bad) = (Worst::NONE, Worst::NONE, None);
-    for i in 0..x.len() {
+    for i in 0..k.x.len() {
         let (inside, beyond) = (
             nl.start[i] as usize..nl.split[i] as usize,
             nl.split[i] as usize..nl.start[i + 1] as usize,
@@ -320,29 +327,7 @@ fn cross_terms(cross: &[SlotForce], entries: &[u32]) -> (Vec3, Vec3) {
 fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) -> Outcome {
     let nl = &mut *a.nl;
     a.cross.resize(nl.cin.len(), SlotForce::default());
-    let State {
-        x,
-        v,
-        w,
-        f,
-        torque,
-        radius,
-        template,
-        mass,
-        inv_mass,
-        inv_inertia,
-        ..
-    } = a.state;
-    let k = Consts {
-        x,
-        radius,
-        template,
-        mass,
-        inv_mass,
-        inv_inertia,
-    };
-    f.fill(Vec3::zeros());
-    torque.fill(Vec3::zeros());
+    let (k, [v, w, f, torque]) = split(a.state);
     // Pass 1: each zone with its own slices of the forces, the history and the buffer.
     let (start, split, pj, cross0) = (&nl.start, &nl.split, &nl.pj, &nl.cross0);
     let mut tasks = Vec::with_capacity(nl.zones.len() - 1);
