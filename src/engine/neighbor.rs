@@ -255,21 +255,12 @@ impl NeighborList {
         self.cell_of.clear();
         self.cell_of
             .extend(x.iter().map(|&p| grid.index(grid.coords(p)) as u32));
-        self.cell_start.clear();
-        self.cell_start.resize(ncell + 1, 0);
-        for &c in &self.cell_of {
-            self.cell_start[c as usize + 1] += 1;
-        }
-        for c in 0..ncell {
-            self.cell_start[c + 1] += self.cell_start[c];
-        }
-        self.in_cell.clear();
-        self.in_cell.resize(n, 0);
-        let mut fill: Vec<u32> = self.cell_start[..ncell].to_vec();
-        for (i, &c) in self.cell_of.iter().enumerate() {
-            self.in_cell[fill[c as usize] as usize] = i as u32;
-            fill[c as usize] += 1;
-        }
+        counting_sort(
+            &self.cell_of,
+            ncell,
+            &mut self.cell_start,
+            &mut self.in_cell,
+        );
         grid
     }
 
@@ -282,24 +273,14 @@ impl NeighborList {
         let mut axes = [0, 1, 2];
         axes.sort_by_key(|&a| std::cmp::Reverse(grid.dims[a]));
         let [a0, a1, a2] = axes;
-        let key = |p: Vec3| {
-            let c = grid.coords(p);
-            (c[a0] * grid.dims[a1] + c[a1]) * grid.dims[a2] + c[a2]
-        };
-        let ncell = grid.dims.iter().product::<usize>();
-        let mut first = vec![0u32; ncell + 1];
-        for &p in x {
-            first[key(p) + 1] += 1;
-        }
-        for c in 0..ncell {
-            first[c + 1] += first[c];
-        }
-        let mut order = vec![0u32; x.len()];
-        for (i, &p) in x.iter().enumerate() {
-            let c = key(p);
-            order[first[c] as usize] = i as u32;
-            first[c] += 1;
-        }
+        let keys: Vec<u32> = (x.iter())
+            .map(|&p| {
+                let c = grid.coords(p);
+                ((c[a0] * grid.dims[a1] + c[a1]) * grid.dims[a2] + c[a2]) as u32
+            })
+            .collect();
+        let (mut first, mut order) = (Vec::new(), Vec::new());
+        counting_sort(&keys, grid.dims.iter().product(), &mut first, &mut order);
         order
     }
 
@@ -346,27 +327,32 @@ impl NeighborList {
                 self.cross0.push(self.cross0[i] + cross);
             }
         }
-        let total = self.cross0[n] as usize;
-        self.cin0.clear();
-        self.cin0.resize(n + 1, 0);
-        for i in 0..n {
-            for &j in &self.pj[self.split[i] as usize..self.start[i + 1] as usize] {
-                self.cin0[j as usize + 1] += 1;
-            }
-        }
-        for j in 0..n {
-            self.cin0[j + 1] += self.cin0[j];
-        }
-        self.cin.clear();
-        self.cin.resize(total, 0);
-        let mut fill: Vec<u32> = self.cin0[..n].to_vec();
-        for i in 0..n {
-            let cross = self.split[i] as usize..self.start[i + 1] as usize;
-            for (e, &j) in (self.cross0[i]..).zip(&self.pj[cross]) {
-                self.cin[fill[j as usize] as usize] = e;
-                fill[j as usize] += 1;
-            }
-        }
+        // The cross entries in order, keyed by their target particle.
+        let targets: Vec<u32> = (0..n)
+            .flat_map(|i| &self.pj[self.split[i] as usize..self.start[i + 1] as usize])
+            .copied()
+            .collect();
+        counting_sort(&targets, n, &mut self.cin0, &mut self.cin);
+    }
+}
+
+/// Counting sort of items 0.. by `keys` (each below `nkeys`): `first` gets the nkeys + 1
+/// offsets, `order` the items grouped by key, in item order within a key.
+fn counting_sort(keys: &[u32], nkeys: usize, first: &mut Vec<u32>, order: &mut Vec<u32>) {
+    first.clear();
+    first.resize(nkeys + 1, 0);
+    for &k in keys {
+        first[k as usize + 1] += 1;
+    }
+    for k in 0..nkeys {
+        first[k + 1] += first[k];
+    }
+    order.clear();
+    order.resize(keys.len(), 0);
+    let mut fill: Vec<u32> = first[..nkeys].to_vec();
+    for (i, &k) in keys.iter().enumerate() {
+        order[fill[k as usize] as usize] = i as u32;
+        fill[k as usize] += 1;
     }
 }
 
