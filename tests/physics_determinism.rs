@@ -70,8 +70,8 @@ fn pour(
 }
 
 /// 1 and 2 threads, bit for bit; the 2-thread run must split `passes` passes per step
-/// across threads (the first half-kick; from `ZONED_FROM` particles also the two zoned
-/// force passes).
+/// across threads (from `ZONED_FROM` particles the first half-kick and the two zoned force
+/// passes; none below, exactly).
 fn same_with_one_and_two_threads(count: usize, steps: usize, passes: u64) {
     let (x1, v1, w1, p1, c1) = pour(1, count, steps);
     let (x2, v2, w2, p2, c2) = pour(2, count, steps);
@@ -85,7 +85,11 @@ fn same_with_one_and_two_threads(count: usize, steps: usize, passes: u64) {
         p2 >= passes * steps as u64,
         "the 2-thread run split only {p2} passes"
     );
-    assert!(c1 > 10 * steps, "the pour must collide");
+    if passes == 0 {
+        assert_eq!(p2, 0, "a scene below ZONED_FROM split a pass");
+    }
+    // At least one contact per 400 particle-steps.
+    assert!(c1 > count * steps / 400, "the pour must collide");
     assert_eq!(c1, c2);
     let bits = |a: &[Vec3]| {
         a.iter()
@@ -97,18 +101,20 @@ fn same_with_one_and_two_threads(count: usize, steps: usize, passes: u64) {
     assert!(bits(&w1) == bits(&w2), "angular velocities differ");
 }
 
+/// Below `ZONED_FROM` particles nothing is split (an idle worker only slows the main one).
 #[test]
-fn one_and_two_threads_give_bit_identical_trajectories() {
-    same_with_one_and_two_threads(2000, 3000, 1);
+fn small_scenes_run_on_one_thread_whatever_the_thread_count() {
+    same_with_one_and_two_threads(demdeck::engine::neighbor::ZONED_FROM - 100, 4000, 0);
 }
 
 /// From `ZONED_FROM` particles the rows are re-sorted at every neighbour build and the
-/// force pass runs zoned, in parallel at 2 threads.
+/// force pass runs zoned, in parallel at 2 threads: with two zones, and with four.
 #[test]
 fn reordered_zoned_scenes_are_bit_identical_with_one_and_two_threads() {
-    assert_eq!(
-        demdeck::engine::REORDER_FROM,
-        demdeck::engine::neighbor::ZONED_FROM
-    );
-    same_with_one_and_two_threads(demdeck::engine::REORDER_FROM + 500, 600, 3);
+    use demdeck::engine::neighbor::{ZONED_FROM, ZONES, zone_count};
+    assert_eq!(demdeck::engine::REORDER_FROM, ZONED_FROM);
+    assert_eq!(zone_count(2000), 2);
+    same_with_one_and_two_threads(2000, 3000, 3);
+    assert_eq!(zone_count(4 * ZONED_FROM + 500), ZONES);
+    same_with_one_and_two_threads(4 * ZONED_FROM + 500, 600, 3);
 }

@@ -137,3 +137,82 @@ fn stopped_sphere_does_not_gain_spin_from_rolling_friction() {
         e.state.w[0].norm()
     );
 }
+
+/// A sphere at rest on the floor spinning about the vertical: `rolling_torsion on` (the
+/// study's torque along w_rel) stops the twist at dw/dt = mu_roll m g / I; `off` (LIGGGHTS
+/// cdt, the torque's normal part removed) leaves the spin untouched.
+#[test]
+fn twist_about_the_normal_decelerates_only_with_rolling_torsion_on() {
+    let (muroll, w0) = (5e-5, 2.0);
+    let spin_after = |torsion: bool, t_end: Real| {
+        let mut b = SceneBuilder::new();
+        let pom = b.material("pom", POM_DENSITY);
+        let steel = b.material("steel", 7850.0);
+        let mut l = law(1e5, 0.5, 0.5, muroll);
+        l.rolling_torsion = torsion;
+        b.contact(pom, steel, l);
+        b.sphere("s", R, pom);
+        b.wall("floor", floor(), steel);
+        b.gravity(vec3(0.0, 0.0, -G));
+        let (scene, plan) = b.build(1.0 / 50.0);
+        let mut e = Engine::new(&scene, &plan);
+        place(&mut e, &scene, Vec3::zeros(), vec3(0.0, 0.0, w0));
+        while e.time() < t_end {
+            e.step().unwrap();
+        }
+        (e.state.w[0], e.time())
+    };
+    let m_over_i = 1.0 / (0.4 * R * R);
+    let alpha = muroll * G * m_over_i;
+    let t_end = 0.5 * w0 / alpha;
+    let (w_on, t) = spin_after(true, t_end);
+    let expected = w0 - alpha * t;
+    println!(
+        "torsion on: spin {:.5} rad/s after {t:.4} s (expected w0 - mu_roll g t m/I = {expected:.5}); ",
+        w_on.z
+    );
+    assert!(rel(w_on.z, expected) < 1e-2);
+    let (w_off, _) = spin_after(false, t_end);
+    println!("torsion off: spin {:.6e} rad/s (w0 = {w0})", w_off.z);
+    assert!((w_off.z - w0).abs() < 1e-9 * w0 && w_off.x == 0.0 && w_off.y == 0.0);
+}
+
+/// `rolling_cap off` (LIGGGHTS cdt): once rolling has stopped the torque flips every step,
+/// so the spin chatters at about mu_roll m g dt / I instead of settling to zero as with the
+/// default cap; the chatter stays bounded (it does not grow).
+#[test]
+fn without_the_rolling_cap_a_stopped_sphere_chatters_at_one_step_of_torque() {
+    let muroll = 5e-5;
+    let mut b = SceneBuilder::new();
+    let pom = b.material("pom", POM_DENSITY);
+    let steel = b.material("steel", 7850.0);
+    let mut l = law(1e5, 0.5, 0.5, muroll);
+    l.rolling_cap = false;
+    b.contact(pom, steel, l);
+    b.sphere("s", R, pom);
+    b.wall("floor", floor(), steel);
+    b.gravity(vec3(0.0, 0.0, -G));
+    let (scene, plan) = b.build(1.0 / 50.0);
+    let mut e = Engine::new(&scene, &plan);
+    let m = scene.templates[0].mass;
+    let d = R - m * G / 1e5;
+    place(
+        &mut e,
+        &scene,
+        vec3(1e-3, 0.0, 0.0),
+        vec3(0.0, 1e-3 / d, 0.0),
+    );
+    while e.time() < 0.015 {
+        e.step().unwrap();
+    }
+    let step = muroll * G * plan.dt / (0.4 * R * R);
+    let (mut lo, mut hi): (Real, Real) = (Real::INFINITY, 0.0);
+    while e.time() < 0.02 {
+        e.step().unwrap();
+        let w = e.state.w[0].norm();
+        (lo, hi) = (lo.min(w), hi.max(w));
+    }
+    println!("spin chatter between {lo:.3e} and {hi:.3e} rad/s (one step of torque: {step:.3e})");
+    assert!(hi > 0.2 * step, "no chatter: the cap is still on");
+    assert!(hi < 3.0 * step, "the chatter grows");
+}

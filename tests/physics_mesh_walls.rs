@@ -334,7 +334,8 @@ fn deck_missing_stl_is_an_error_at_the_path() {
     assert!(text.contains("cannot read"), "{text}");
 }
 
-/// 600 spheres poured onto a vibrating screen (mesh) in a box.
+/// 1100 spheres poured onto a vibrating screen (mesh) in a box (at least `ZONED_FROM`, so
+/// that 2 threads split the passes).
 fn sieve(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64, usize) {
     use demdeck::scene::{Aabb, Amount, Region};
     let mut b = SceneBuilder::new();
@@ -363,8 +364,8 @@ fn sieve(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64, usize) {
     });
     b.insert(
         region,
-        vec![(small, 0.3), (big, 0.7)],
-        Amount::Count(600),
+        vec![(small, 0.7), (big, 0.3)],
+        Amount::Count(1100),
         vec3(0.0, 0.0, -2.0),
     );
     let (mut scene, plan) = b.build(1.0 / 20.0);
@@ -381,9 +382,9 @@ fn sieve(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64, usize) {
     });
     in_pool(threads, || {
         let mut e = Engine::new(&scene, &plan);
-        assert_eq!(e.insert(0), Ok(600));
+        assert_eq!(e.insert(0), Ok(1100));
         // Spheres that touched a wall (the screen or the box) at some step.
-        let mut touched = vec![false; 600];
+        let mut touched = vec![false; 1100];
         for _ in 0..6000 {
             e.step().unwrap();
             for (i, t) in touched.iter_mut().enumerate().take(e.state.len()) {

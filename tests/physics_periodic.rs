@@ -174,14 +174,14 @@ fn periodic_bed(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64) {
     b.insert(
         region,
         vec![(s, 1.0)],
-        Amount::Count(800),
+        Amount::Count(1100),
         vec3(0.0, 0.0, -0.5),
     );
     let (mut scene, plan) = b.build(1.0 / 20.0);
     scene.periodic = [true, true, false];
     in_pool(threads, || {
         let mut e = Engine::new(&scene, &plan);
-        assert_eq!(e.insert(0), Ok(800));
+        assert_eq!(e.insert(0), Ok(1100));
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         for v in &mut e.state.v {
             *v += Vec3::from_fn(|_, _| rng.random::<Real>() - 0.5);

@@ -250,14 +250,15 @@ fn normal_damping_uses_the_wall_velocity() {
     assert!(rel(e.state.v[0].z, v) < 1e-6);
 }
 
-/// 600 spheres tumbling in a rotating drum (axis y) with a vibrating end plate.
+/// 1100 spheres (at least `ZONED_FROM`, so that 2 threads split the passes) tumbling in a
+/// rotating drum (axis y) with a vibrating end plate.
 fn tumble(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64) {
     let mut b = SceneBuilder::new();
     let pom = b.material("pom", POM_DENSITY);
     let steel = b.material("steel", 7850.0);
     b.contact(pom, pom, law(KN, 0.8, 0.3, 4e-5));
     b.contact(pom, steel, law(KN, 0.7, 0.4, 6e-5));
-    let s = b.sphere("d4", 2e-3, pom);
+    let s = b.sphere("d3", 1.5e-3, pom);
     let drum = WallShape::Cylinder {
         axis: 1,
         center: Vec3::zeros(),
@@ -285,7 +286,7 @@ fn tumble(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64) {
     b.insert(
         region,
         vec![(s, 1.0)],
-        Amount::Count(600),
+        Amount::Count(1100),
         vec3(0.0, 0.0, -0.5),
     );
     let (mut scene, plan) = b.build(1.0 / 20.0);
@@ -302,7 +303,7 @@ fn tumble(threads: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64) {
     }));
     in_pool(threads, || {
         let mut e = Engine::new(&scene, &plan);
-        assert_eq!(e.insert(0), Ok(600));
+        assert_eq!(e.insert(0), Ok(1100));
         for _ in 0..3000 {
             e.step().unwrap();
         }

@@ -43,10 +43,21 @@ fn rolling() {
     case("rolling");
 }
 
-/// About 100 s on 2 cores (LIGGGHTS ~45 s, demdeck ~55 s).
+/// About 2 min each on one core (LIGGGHTS ~70 s, demdeck ~50 s). Three seeds, so that an
+/// offset between the codes shows apart from one realization's chaos.
 #[test]
 fn bed() {
     case("bed");
+}
+
+#[test]
+fn bed_seed8() {
+    case("bed_seed8");
+}
+
+#[test]
+fn bed_seed9() {
+    case("bed_seed9");
 }
 
 #[test]

@@ -81,14 +81,22 @@ pub fn law<const TANG: bool, const ROLL: bool>(
             // step cannot reverse w_rel (|dw_rel| = |M| dt / I_red <= |w_rel|): without the
             // cap the torque flips sign every step once rolling has stopped and pumps energy
             // into spin chatter. As a factor on w_rel: min(mu_roll load / |w_rel|, I_red/dt),
-            // decided by multiplying, so that either way one division remains.
+            // decided by multiplying, so that either way one division remains. `rolling_cap
+            // off` (LIGGGHTS cdt) keeps the chatter.
             let (m, wn) = (p.muroll * load, w2.sqrt());
-            let factor = if m * dt * inv_i_sum <= wn {
+            let factor = if !p.rolling_cap || m * dt * inv_i_sum <= wn {
                 m / wn
             } else {
                 1.0 / (dt * inv_i_sum)
             };
-            m_roll = w_rel * -factor;
+            // LIGGGHTS cdt keeps |w_rel| in the magnitude but removes the torque's part
+            // along the normal (no resistance to twisting).
+            let dir = if p.rolling_torsion {
+                w_rel
+            } else {
+                w_rel - w_rel.dot(&n) * n
+            };
+            m_roll = dir * -factor;
         }
     }
     LawOut {

@@ -206,15 +206,15 @@ fn row<const T: bool, const R: bool, const P: bool>(
         }
         let dist2 = d.norm_squared();
         let rs = a.r + k.radius[j];
-        // Lists hold only pairs with a law, so the lookup does not fail in practice.
-        let p = match c.plan.pair(ti, k.template[j]) {
-            Some(p) if dist2 < rs * rs => p,
-            _ => {
-                if T {
-                    *h = Vec3::zeros();
-                }
-                continue;
+        if dist2 >= rs * rs {
+            if T {
+                *h = Vec3::zeros();
             }
+            continue;
+        }
+        // Lists hold only pairs with a law, so the lookup does not fail in practice.
+        let Some(p) = c.plan.pair(ti, k.template[j]) else {
+            continue;
         };
         let b = Side {
             v: v[j],

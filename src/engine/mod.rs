@@ -374,9 +374,12 @@ impl<'a> Engine<'a> {
 }
 
 /// Minimum rayon task length for `n` items: split only when worth it and when there is
-/// more than one thread (the second value says whether it splits).
+/// more than one thread (the second value says whether it splits). Scenes below
+/// `ZONED_FROM` particles never split: their force pass is one sequential pass, and an
+/// idle worker that wakes for a split of the cheap passes spins beside the main thread
+/// (on a hyperthreaded core it halves the main thread's speed).
 fn min_len(n: usize, par: usize) -> (usize, bool) {
-    if n > par && rayon::current_num_threads() > 1 {
+    if n > par && n >= neighbor::ZONED_FROM && rayon::current_num_threads() > 1 {
         (par, true)
     } else {
         (n.max(1), false)

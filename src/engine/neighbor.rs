@@ -12,10 +12,22 @@ use rayon::prelude::*;
 
 /// Particles per parallel block of the list build.
 const BLOCK: usize = 256;
-/// From this many particles the force pass runs zoned (see `forces.rs`), in [`ZONES`]
-/// zones: a fixed number, so that the sums do not depend on the thread count.
-pub const ZONED_FROM: usize = 4096;
+/// From this many particles the force pass runs zoned (see `forces.rs`), in
+/// [`zone_count`] zones: a number fixed by the particle count, so that the sums do not
+/// depend on the thread count. Below it nothing is split across threads (see
+/// `engine::min_len`).
+pub const ZONED_FROM: usize = 1024;
 pub const ZONES: usize = 4;
+
+/// Zones of a scene of `n` particles: none below [`ZONED_FROM`], two below four times that
+/// (enough for two threads, with half the cross-zone terms of four), then [`ZONES`].
+pub fn zone_count(n: usize) -> usize {
+    match n {
+        n if n < ZONED_FROM => 1,
+        n if n < 4 * ZONED_FROM => 2,
+        _ => ZONES,
+    }
+}
 
 /// Half neighbour lists in compressed rows, one slot per pair. Checkpoints save the lists
 /// and history, not the binning scratch (rebuilt by every build).
@@ -156,7 +168,7 @@ impl NeighborList {
             (counts, js)
         };
         let nblocks = n.div_ceil(BLOCK);
-        let blocks: Vec<(Vec<u32>, Vec<u32>)> = if nblocks > 1 && rayon::current_num_threads() > 1 {
+        let blocks: Vec<(Vec<u32>, Vec<u32>)> = if super::min_len(n, BLOCK).1 {
             (0..nblocks).into_par_iter().map(block).collect()
         } else {
             (0..nblocks).map(block).collect()
@@ -311,7 +323,7 @@ impl NeighborList {
 
     /// Split the particles into zones and index the slots that cross them.
     fn zone(&mut self, n: usize) {
-        let nz = if n >= ZONED_FROM { ZONES } else { 1 };
+        let nz = zone_count(n);
         self.zones.clear();
         self.zones.extend((0..=nz).map(|z| (z * n / nz) as u32));
         self.split.clear();

@@ -45,18 +45,16 @@ impl Periodic {
     }
 
     /// Minimum image of a separation vector shorter than 1.5 periods (as between two
-    /// positions inside the period). Compares instead of rounding: `round` is a libm call
-    /// on baseline x86-64 and this runs for every pair slot. On non-periodic axes the
-    /// shift is +-0, which leaves `d` unchanged.
+    /// positions inside the period). Compares instead of rounding (`round` is a libm call
+    /// on baseline x86-64), and without branches: in a box a dozen diameters wide a sixth
+    /// of the pairs cross the boundary along each periodic axis, in no predictable order.
+    /// On non-periodic axes the shift is +-0, which leaves `d` unchanged.
     #[inline(always)]
     pub fn image(&self, mut d: Vec3) -> Vec3 {
         for a in 0..3 {
             let (h, l) = (self.half[a], self.len[a]);
-            if d[a] > h {
-                d[a] -= l;
-            } else if d[a] < -h {
-                d[a] += l;
-            }
+            let side = (d[a] > h) as u8 as Real - (d[a] < -h) as u8 as Real;
+            d[a] -= side * l;
         }
         d
     }

@@ -9,9 +9,10 @@ use crate::scene::motion;
 use std::time::Instant;
 
 /// From this many particles, sphere scenes are kept in the grid's cell order (re-sorted at
-/// each neighbour build): beyond the L2 cache, partners far apart in memory cost more than
-/// the sort. Smaller scenes keep the insertion order (rows = insertion order).
-pub const REORDER_FROM: usize = 4096;
+/// each neighbour build), which the zones of the force pass need (consecutive indices
+/// must be neighbours in space) and which keeps partners close in memory. Smaller scenes
+/// keep the insertion order (rows = insertion order).
+pub const REORDER_FROM: usize = super::neighbor::ZONED_FROM;
 
 impl Engine<'_> {
     /// Advance one time step.

@@ -381,11 +381,14 @@ fn contact_section(
     let tpl: Vec<_> = scene.templates.values().collect();
     let mut pair_limit = Vec::new();
     let mut total_rolling = Vec::new();
+    let (mut capped, mut torsion) = (false, false);
     for (i, ti) in tpl.iter().enumerate() {
         for (j, tj) in tpl.iter().enumerate().skip(i) {
             if let Some(p) = plan.pair(i as u16, j as u16) {
                 let name = material_pair(scene, ti.material, tj.material);
                 pair_limit.push((name.clone(), p.limit_force));
+                capped |= p.muroll > 0.0 && p.rolling_cap;
+                torsion |= p.muroll > 0.0 && p.rolling_torsion;
                 if p.muroll > 0.0 && !p.rolling_elastic && !total_rolling.contains(&name) {
                     total_rolling.push(name);
                 }
@@ -394,6 +397,8 @@ fn contact_section(
         for (w, wall) in scene.walls.values().enumerate() {
             if let Some(p) = plan.wall(i as u16, w) {
                 let name = material_pair(scene, ti.material, wall.material);
+                capped |= p.muroll > 0.0 && p.rolling_cap;
+                torsion |= p.muroll > 0.0 && p.rolling_torsion;
                 if p.muroll > 0.0 && !p.rolling_elastic && !total_rolling.contains(&name) {
                     total_rolling.push(name);
                 }
@@ -408,10 +413,19 @@ fn contact_section(
             total_rolling.join(", ")
         ));
     }
-    if plan.rolling {
+    if torsion {
+        warnings.push(
+            "demdeck's rolling torque opposes the whole relative rotation (the study's); \
+             LIGGGHTS cdt removes its part along the contact normal, so twisting contacts \
+             differ (use `rolling_torsion off` in the deck for an exact match)"
+                .into(),
+        );
+    }
+    if capped {
         warnings.push(
             "demdeck caps the rolling torque so one step cannot reverse the relative rotation; \
-             LIGGGHTS has no cap, so a sphere at rest chatters there (rolling phases agree)"
+             LIGGGHTS has no cap, so a sphere at rest chatters there (rolling phases agree; use \
+             `rolling_cap off` in the deck for an exact match)"
                 .into(),
         );
     }

@@ -452,7 +452,7 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
 
 /// The force pass `spheres` particles get (see `engine/forces.rs`), in words.
 fn force_pass(spheres: usize, clumps: bool) -> String {
-    use crate::engine::neighbor::{ZONED_FROM, ZONES};
+    use crate::engine::neighbor::{ZONED_FROM, zone_count};
     let finish = if clumps {
         "walls and gravity, then the bodies sum their members and kick"
     } else {
@@ -470,8 +470,9 @@ fn force_pass(spheres: usize, clumps: bool) -> String {
             "particles kept in grid-cell order (re-sorted at each neighbour build)"
         };
         format!(
-            "zoned: {order}; {ZONES} zones run in parallel with --threads > 1, else one \
-             sequential pass, the same numbers either way ({finish})"
+            "zoned: {order}; {} zones run in parallel with --threads > 1, else one \
+             sequential pass, the same numbers either way ({finish})",
+            zone_count(spheres)
         )
     }
 }

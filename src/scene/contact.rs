@@ -23,6 +23,12 @@ pub struct PairLaw {
     /// Rolling torque from the elastic part k_n delta of the normal force (LIGGGHTS `cdt`)
     /// instead of the total |F_n| (the study's definition, the default).
     pub rolling_elastic: bool,
+    /// Cap the rolling torque so that one step cannot reverse the relative rotation (the
+    /// default); off is LIGGGHTS cdt, whose torque flips every step once rolling has stopped.
+    pub rolling_cap: bool,
+    /// The rolling torque opposes the whole relative rotation, twist about the normal
+    /// included (the study's, the default); off removes its normal part, as LIGGGHTS cdt.
+    pub rolling_torsion: bool,
     pub span: Span,
 }
 
@@ -37,6 +43,8 @@ impl PairLaw {
             muroll,
             limit_force: false,
             rolling_elastic: false,
+            rolling_cap: true,
+            rolling_torsion: true,
             span,
         }
     }
@@ -107,6 +115,8 @@ pub struct PairParams {
     pub tn: Real,
     pub limit_force: bool,
     pub rolling_elastic: bool,
+    pub rolling_cap: bool,
+    pub rolling_torsion: bool,
 }
 
 impl PairParams {
@@ -128,6 +138,8 @@ impl PairParams {
             tn,
             limit_force: law.limit_force,
             rolling_elastic: law.rolling_elastic,
+            rolling_cap: law.rolling_cap,
+            rolling_torsion: law.rolling_torsion,
         }
     }
 }

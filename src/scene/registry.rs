@@ -104,9 +104,9 @@ pub static COMMANDS: &[CommandSpec] = &[
     CommandSpec {
         name: "contact",
         summary: "contact law of a material pair: linear spring-dashpot (restitution-exact damping), tangential spring with history and Coulomb limit, constant-directional-torque rolling friction",
-        syntax: "contact MAT1 MAT2 kn KN en EN mu MU [muroll L] [limit_force on|off] [rolling_force total|elastic]\ncontact default kn KN en EN mu MU [muroll L] ...",
+        syntax: "contact MAT1 MAT2 kn KN en EN mu MU [muroll L] [limit_force on|off] [rolling_force total|elastic] [rolling_cap on|off] [rolling_torsion on|off]\ncontact default kn KN en EN mu MU [muroll L] ...",
         example: "contact pom steel kn 1e5 N/m en 0.80 mu 0.4074 muroll 6.99e-5 m",
-        defaults: "muroll 0 (no rolling friction), limit_force off, rolling_force total (the study's |F_n|; `elastic` is LIGGGHTS cdt's k_n delta).\nA material pair with no `contact` line uses `contact default` if given; without one, a pair that can touch is an error.",
+        defaults: "muroll 0 (no rolling friction), limit_force off, rolling_force total (the study's |F_n|; `elastic` is LIGGGHTS cdt's k_n delta), rolling_cap on (the torque is capped so that one step cannot reverse the relative rotation; `off` is LIGGGHTS cdt, whose torque then flips every step and makes resting spheres chatter), rolling_torsion on (the torque opposes the whole relative rotation w_rel, as the study's M = -mu_roll |F_n| w_rel/|w_rel|; `off` removes its part along the contact normal, as LIGGGHTS cdt).\nA material pair with no `contact` line uses `contact default` if given; without one, a pair that can touch is an error.",
         build: build_contact,
     },
     CommandSpec {
@@ -335,7 +335,16 @@ fn contact_line(b: &mut Builder, c: &Command) {
     };
     let mut law = PairLaw::new(0.0, 0.0, 0.0, 0.0, c.span);
     let mut ok = true;
-    while let Some(k) = a.key(&["kn", "en", "mu", "muroll", "limit_force", "rolling_force"]) {
+    while let Some(k) = a.key(&[
+        "kn",
+        "en",
+        "mu",
+        "muroll",
+        "limit_force",
+        "rolling_force",
+        "rolling_cap",
+        "rolling_torsion",
+    ]) {
         let v = match k.node.as_str() {
             "kn" => a
                 .positive(Dim::STIFFNESS, "normal stiffness kn")
@@ -359,9 +368,15 @@ fn contact_line(b: &mut Builder, c: &Command) {
             "limit_force" => a
                 .choice("limit_force setting", &["on", "off"])
                 .map(|w| law.limit_force = w.node == "on"),
-            _ => a
+            "rolling_force" => a
                 .choice("rolling_force setting", &["total", "elastic"])
                 .map(|w| law.rolling_elastic = w.node == "elastic"),
+            "rolling_cap" => a
+                .choice("rolling_cap setting", &["on", "off"])
+                .map(|w| law.rolling_cap = w.node == "on"),
+            _ => a
+                .choice("rolling_torsion setting", &["on", "off"])
+                .map(|w| law.rolling_torsion = w.node == "on"),
         };
         ok &= v.is_some();
     }

@@ -201,7 +201,9 @@ pub fn run_case(name: &str, opts: &Options) -> Result<CaseResult, String> {
         liggghts: liggghts::read_custom(&lig_dir.join(file), scene.timestep)
             .map_err(|e| e.to_string())?,
     };
-    let (measured, curves) = measures::measure(name, &scene, &runs)?;
+    // `measure = "bed"` lets another folder (a second seed, say) reuse a case's measures.
+    let kind = Some(toml.str("measure")).filter(|k| !k.is_empty());
+    let (measured, curves) = measures::measure(kind.unwrap_or(name), &scene, &runs)?;
     let rows = compare(name, &toml, measured)?;
     let plots = plot(&work, &curves);
     let markdown = section(name, &toml, &rows, wall_demdeck, wall_liggghts, &plots);
