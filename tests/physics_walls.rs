@@ -320,3 +320,51 @@ fn moving_walls_give_bit_identical_trajectories_with_one_and_two_threads() {
     assert!(p2 > 0, "the 2-thread run never split a pass");
     assert!(same, "trajectories differ between 1 and 2 threads");
 }
+
+/// A sphere at rest on the axis of a floor spinning about its normal at omega (the contact
+/// point does not move, so no sliding friction acts): with the default `rolling_wall_spin
+/// relative` the rolling torque opposes w - omega and spins the sphere up at mu_roll m g / I;
+/// with `own` (LIGGGHTS cdt) it opposes the sphere's own spin, which is zero, so none acts.
+#[test]
+fn rolling_torque_at_a_spinning_floor_follows_the_rolling_wall_spin_option() {
+    let (muroll, omega) = (5e-5, 20.0);
+    let spin = |own: bool, t_end: Real| {
+        let mut b = SceneBuilder::new();
+        let pom = b.material("pom", POM_DENSITY);
+        let steel = b.material("steel", 7850.0);
+        let mut l = law(KN, 0.5, 0.5, muroll);
+        l.rolling_wall_own = own;
+        b.contact(pom, steel, l);
+        b.sphere("s", R, pom);
+        b.wall("wall", floor(), steel);
+        b.gravity(vec3(0.0, 0.0, -G));
+        let (mut scene, plan) = b.build(1.0 / 50.0);
+        scene.walls[0].motions.push(moving(MotionKind::Rotate {
+            axis: vec3(0.0, 0.0, 1.0),
+            point: Vec3::zeros(),
+            omega,
+        }));
+        let mut e = Engine::new(&scene, &plan);
+        e.add_particle(
+            0,
+            vec3(0.0, 0.0, resting(&scene)),
+            Vec3::zeros(),
+            Vec3::zeros(),
+        );
+        while e.time() < t_end {
+            e.step().unwrap();
+        }
+        (e.state.w[0], e.time())
+    };
+    let alpha = muroll * G / (0.4 * R * R);
+    let (w, t) = spin(false, 0.5 * omega / alpha);
+    println!(
+        "relative: spin {:.5} rad/s after {t:.4} s (expected mu_roll g t m/I = {:.5})",
+        w.z,
+        alpha * t
+    );
+    assert!(rel(w.z, alpha * t) < 1e-2);
+    let (w, _) = spin(true, 0.5 * omega / alpha);
+    println!("own: spin {:.3e} rad/s", w.norm());
+    assert!(w.norm() < 1e-9 * omega);
+}

@@ -287,7 +287,11 @@ pub fn wall_contact<const TANG: bool, const ROLL: bool>(
     // then match LIGGGHTS to round-off (validation/cases/oblique, rolling).
     let arm = r - 0.5 * delta;
     let v_rel = v - arm * w.cross(&n) - wall.velocity_at(point);
-    let w_rel = if ROLL { w - wall.omega() } else { w };
+    let w_rel = if ROLL && !p.rolling_wall_own {
+        w - wall.omega()
+    } else {
+        w
+    };
     let o = law::<TANG, ROLL>(p, delta, n, v_rel, w_rel, inv_i, hist, hist_dt, dt);
     (o.f, -arm * n.cross(&o.ft) + o.m_roll)
 }

@@ -630,10 +630,17 @@ fn wall_section(
     let rotating = |w: &crate::scene::Wall| {
         (w.motions.iter()).any(|m| matches!(m.kind, MotionKind::Rotate { .. }))
     };
-    if plan.rolling && scene.walls.values().any(rotating) {
+    let relative_spin = (scene.walls.values().enumerate()).any(|(wi, w)| {
+        rotating(w)
+            && (0..scene.templates.len()).any(|t| {
+                (plan.wall(t as u16, wi)).is_some_and(|p| p.muroll > 0.0 && !p.rolling_wall_own)
+            })
+    });
+    if relative_spin {
         warnings.push(
             "rolling friction at rotating walls: demdeck uses the particle's spin relative \
-             to the wall's, LIGGGHTS cdt the particle's own spin"
+             to the wall's, LIGGGHTS cdt the particle's own spin (use `rolling_wall_spin own` \
+             in the deck for an exact match)"
                 .into(),
         );
     }

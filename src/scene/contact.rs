@@ -29,6 +29,9 @@ pub struct PairLaw {
     /// The rolling torque opposes the whole relative rotation, twist about the normal
     /// included (the study's, the default); off removes its normal part, as LIGGGHTS cdt.
     pub rolling_torsion: bool,
+    /// At a wall, the rolling torque acts on the particle's own spin (LIGGGHTS cdt) instead of
+    /// its spin relative to the wall's (the default; they differ at rotating walls only).
+    pub rolling_wall_own: bool,
     pub span: Span,
 }
 
@@ -45,6 +48,7 @@ impl PairLaw {
             rolling_elastic: false,
             rolling_cap: true,
             rolling_torsion: true,
+            rolling_wall_own: false,
             span,
         }
     }
@@ -117,6 +121,7 @@ pub struct PairParams {
     pub rolling_elastic: bool,
     pub rolling_cap: bool,
     pub rolling_torsion: bool,
+    pub rolling_wall_own: bool,
 }
 
 impl PairParams {
@@ -140,6 +145,7 @@ impl PairParams {
             rolling_elastic: law.rolling_elastic,
             rolling_cap: law.rolling_cap,
             rolling_torsion: law.rolling_torsion,
+            rolling_wall_own: law.rolling_wall_own,
         }
     }
 }

@@ -104,9 +104,9 @@ pub static COMMANDS: &[CommandSpec] = &[
     CommandSpec {
         name: "contact",
         summary: "contact law of a material pair: linear spring-dashpot (restitution-exact damping), tangential spring with history and Coulomb limit, constant-directional-torque rolling friction",
-        syntax: "contact MAT1 MAT2 kn KN en EN mu MU [muroll L] [limit_force on|off] [rolling_force total|elastic] [rolling_cap on|off] [rolling_torsion on|off]\ncontact default kn KN en EN mu MU [muroll L] ...",
+        syntax: "contact MAT1 MAT2 kn KN en EN mu MU [muroll L] [limit_force on|off] [rolling_force total|elastic] [rolling_cap on|off] [rolling_torsion on|off] [rolling_wall_spin relative|own]\ncontact default kn KN en EN mu MU [muroll L] ...",
         example: "contact pom steel kn 1e5 N/m en 0.80 mu 0.4074 muroll 6.99e-5 m",
-        defaults: "muroll 0 (no rolling friction), limit_force off, rolling_force total (the study's |F_n|; `elastic` is LIGGGHTS cdt's k_n delta), rolling_cap on (the torque is capped so that one step cannot reverse the relative rotation; `off` is LIGGGHTS cdt, whose torque then flips every step and makes resting spheres chatter), rolling_torsion on (the torque opposes the whole relative rotation w_rel, as the study's M = -mu_roll |F_n| w_rel/|w_rel|; `off` removes its part along the contact normal, as LIGGGHTS cdt).\nA material pair with no `contact` line uses `contact default` if given; without one, a pair that can touch is an error.",
+        defaults: "muroll 0 (no rolling friction), limit_force off, rolling_force total (the study's |F_n|; `elastic` is LIGGGHTS cdt's k_n delta), rolling_cap on (the torque is capped so that one step cannot reverse the relative rotation; `off` is LIGGGHTS cdt, whose torque then flips every step and makes resting spheres chatter), rolling_torsion on (the torque opposes the whole relative rotation w_rel, as the study's M = -mu_roll |F_n| w_rel/|w_rel|; `off` removes its part along the contact normal, as LIGGGHTS cdt), rolling_wall_spin relative (at a wall the torque opposes the particle's spin relative to the wall's; `own`, LIGGGHTS cdt, opposes the particle's own spin: they differ at rotating walls only).\nA material pair with no `contact` line uses `contact default` if given; without one, a pair that can touch is an error.",
         build: build_contact,
     },
     CommandSpec {
@@ -344,6 +344,7 @@ fn contact_line(b: &mut Builder, c: &Command) {
         "rolling_force",
         "rolling_cap",
         "rolling_torsion",
+        "rolling_wall_spin",
     ]) {
         let v = match k.node.as_str() {
             "kn" => a
@@ -374,9 +375,12 @@ fn contact_line(b: &mut Builder, c: &Command) {
             "rolling_cap" => a
                 .choice("rolling_cap setting", &["on", "off"])
                 .map(|w| law.rolling_cap = w.node == "on"),
-            _ => a
+            "rolling_torsion" => a
                 .choice("rolling_torsion setting", &["on", "off"])
                 .map(|w| law.rolling_torsion = w.node == "on"),
+            _ => a
+                .choice("rolling_wall_spin setting", &["relative", "own"])
+                .map(|w| law.rolling_wall_own = w.node == "own"),
         };
         ok &= v.is_some();
     }
