@@ -502,9 +502,11 @@ pub fn contact_durations(scene: &Scene) -> Vec<Duration> {
     out
 }
 
-/// The largest time step accepted, as a fraction of the shortest contact duration. Above it
-/// velocity Verlet misses the restitution by more than about 1 % and overlaps are poorly
-/// resolved; the study uses t_n/20 (the default of `timestep auto`).
+/// The largest time step accepted, as a fraction of the shortest contact duration: the
+/// stability limit of velocity Verlet is 0.59-0.64 t_n (tests/stress.rs), and below t_n/10
+/// overlaps and bulk angles are resolved. A single impact's restitution is not: it errs by
+/// up to 2.8 % at some fractions (t_n/13, 1.9 % at t_n/20, the default of `timestep auto`,
+/// the same in LIGGGHTS) and needs t_n/40 for 1 % (benches/README.md, run time against error).
 pub const MAX_STEP_FRACTION: Real = 0.1;
 
 /// Engine memory per sphere (state, neighbour-list slots with contact history, wall history,
