@@ -380,29 +380,29 @@ fn contact_section(
     // Settings LIGGGHTS holds once per pair style, demdeck per pair.
     let tpl: Vec<_> = scene.templates.values().collect();
     let mut pair_limit = Vec::new();
-    let mut total_rolling = Vec::new();
-    let (mut capped, mut torsion) = (false, false);
+    // Every contact type with its material-pair name: particle pairs, then particle-wall.
+    let mut laws = Vec::new();
     for (i, ti) in tpl.iter().enumerate() {
         for (j, tj) in tpl.iter().enumerate().skip(i) {
             if let Some(p) = plan.pair(i as u16, j as u16) {
                 let name = material_pair(scene, ti.material, tj.material);
                 pair_limit.push((name.clone(), p.limit_force));
-                capped |= p.muroll > 0.0 && p.rolling_cap;
-                torsion |= p.muroll > 0.0 && p.rolling_torsion;
-                if p.muroll > 0.0 && !p.rolling_elastic && !total_rolling.contains(&name) {
-                    total_rolling.push(name);
-                }
+                laws.push((name, p));
             }
         }
         for (w, wall) in scene.walls.values().enumerate() {
             if let Some(p) = plan.wall(i as u16, w) {
-                let name = material_pair(scene, ti.material, wall.material);
-                capped |= p.muroll > 0.0 && p.rolling_cap;
-                torsion |= p.muroll > 0.0 && p.rolling_torsion;
-                if p.muroll > 0.0 && !p.rolling_elastic && !total_rolling.contains(&name) {
-                    total_rolling.push(name);
-                }
+                laws.push((material_pair(scene, ti.material, wall.material), p));
             }
+        }
+    }
+    let rolling = || laws.iter().filter(|(_, p)| p.muroll > 0.0);
+    let capped = rolling().any(|(_, p)| p.rolling_cap);
+    let torsion = rolling().any(|(_, p)| p.rolling_torsion);
+    let mut total_rolling: Vec<String> = Vec::new();
+    for (name, _) in rolling().filter(|(_, p)| !p.rolling_elastic) {
+        if !total_rolling.contains(name) {
+            total_rolling.push(name.clone());
         }
     }
     if !total_rolling.is_empty() {
