@@ -67,6 +67,12 @@ fn slump() {
 }
 
 #[test]
+#[ignore = "bulk case, minutes per code: `demdeck validate slump_seed2018`"]
+fn slump_seed2018() {
+    case("slump_seed2018");
+}
+
+#[test]
 #[ignore = "bulk case, minutes per code: `demdeck validate drum`"]
 fn drum() {
     case("drum");
