@@ -5,17 +5,22 @@ mod common;
 use common::*;
 use demdeck::engine::Engine;
 use demdeck::math::{Real, Vec3, vec3};
-use demdeck::scene::Scene;
 use demdeck::scene::plan::Plan;
+use demdeck::scene::{PairLaw, Scene};
 
 const G: Real = 9.81;
 const R: Real = 2.5e-3;
 
 fn sphere_on_floor(mu: Real, muroll: Real) -> (Scene, Plan) {
+    sphere_on_floor_with(law(1e5, 0.5, mu, muroll))
+}
+
+/// The same with the contact law `l` (to set its options).
+fn sphere_on_floor_with(l: PairLaw) -> (Scene, Plan) {
     let mut b = SceneBuilder::new();
     let pom = b.material("pom", POM_DENSITY);
     let steel = b.material("steel", 7850.0);
-    b.contact(pom, steel, law(1e5, 0.5, mu, muroll));
+    b.contact(pom, steel, l);
     b.sphere("s", R, pom);
     b.wall("floor", floor(), steel);
     b.gravity(vec3(0.0, 0.0, -G));
@@ -145,16 +150,9 @@ fn stopped_sphere_does_not_gain_spin_from_rolling_friction() {
 fn twist_about_the_normal_decelerates_only_with_rolling_torsion_on() {
     let (muroll, w0) = (5e-5, 2.0);
     let spin_after = |torsion: bool, t_end: Real| {
-        let mut b = SceneBuilder::new();
-        let pom = b.material("pom", POM_DENSITY);
-        let steel = b.material("steel", 7850.0);
         let mut l = law(1e5, 0.5, 0.5, muroll);
         l.rolling_torsion = torsion;
-        b.contact(pom, steel, l);
-        b.sphere("s", R, pom);
-        b.wall("floor", floor(), steel);
-        b.gravity(vec3(0.0, 0.0, -G));
-        let (scene, plan) = b.build(1.0 / 50.0);
+        let (scene, plan) = sphere_on_floor_with(l);
         let mut e = Engine::new(&scene, &plan);
         place(&mut e, &scene, Vec3::zeros(), vec3(0.0, 0.0, w0));
         while e.time() < t_end {
@@ -183,16 +181,9 @@ fn twist_about_the_normal_decelerates_only_with_rolling_torsion_on() {
 #[test]
 fn without_the_rolling_cap_a_stopped_sphere_chatters_at_one_step_of_torque() {
     let muroll = 5e-5;
-    let mut b = SceneBuilder::new();
-    let pom = b.material("pom", POM_DENSITY);
-    let steel = b.material("steel", 7850.0);
     let mut l = law(1e5, 0.5, 0.5, muroll);
     l.rolling_cap = false;
-    b.contact(pom, steel, l);
-    b.sphere("s", R, pom);
-    b.wall("floor", floor(), steel);
-    b.gravity(vec3(0.0, 0.0, -G));
-    let (scene, plan) = b.build(1.0 / 50.0);
+    let (scene, plan) = sphere_on_floor_with(l);
     let mut e = Engine::new(&scene, &plan);
     let m = scene.templates[0].mass;
     let d = R - m * G / 1e5;
