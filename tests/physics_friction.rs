@@ -33,6 +33,22 @@ fn place(e: &mut Engine, scene: &Scene, v: Vec3, w: Vec3) {
     e.add_particle(0, vec3(0.0, 0.0, R - m * G / 1e5), v, w);
 }
 
+/// The sphere rolling at 1 mm/s, run to 15 ms: rolling friction stops it after about 7 ms.
+fn stopped<'a>(scene: &'a Scene, plan: &'a Plan) -> Engine<'a> {
+    let mut e = Engine::new(scene, plan);
+    let d = R - scene.templates[0].mass * G / 1e5;
+    place(
+        &mut e,
+        scene,
+        vec3(1e-3, 0.0, 0.0),
+        vec3(0.0, 1e-3 / d, 0.0),
+    );
+    while e.time() < 0.015 {
+        e.step().unwrap();
+    }
+    e
+}
+
 /// Slip velocity of the contact point (x component).
 fn slip(e: &Engine) -> Real {
     let d = e.state.x[0].z;
@@ -109,19 +125,7 @@ fn rolling_sphere_decelerates_at_five_sevenths_mu_roll_g_over_r() {
 #[test]
 fn stopped_sphere_does_not_gain_spin_from_rolling_friction() {
     let (scene, plan) = sphere_on_floor(0.5, 5e-5);
-    let mut e = Engine::new(&scene, &plan);
-    let m = scene.templates[0].mass;
-    let d = R - m * G / 1e5;
-    // 1 mm/s rolling stops after about 7 ms; then run on for as long again.
-    place(
-        &mut e,
-        &scene,
-        vec3(1e-3, 0.0, 0.0),
-        vec3(0.0, 1e-3 / d, 0.0),
-    );
-    while e.time() < 0.015 {
-        e.step().unwrap();
-    }
+    let mut e = stopped(&scene, &plan);
     let ke = e.kinetic_energy();
     let mut ke_max: Real = 0.0;
     while e.time() < 0.02 {
@@ -184,18 +188,7 @@ fn without_the_rolling_cap_a_stopped_sphere_chatters_at_one_step_of_torque() {
     let mut l = law(1e5, 0.5, 0.5, muroll);
     l.rolling_cap = false;
     let (scene, plan) = sphere_on_floor_with(l);
-    let mut e = Engine::new(&scene, &plan);
-    let m = scene.templates[0].mass;
-    let d = R - m * G / 1e5;
-    place(
-        &mut e,
-        &scene,
-        vec3(1e-3, 0.0, 0.0),
-        vec3(0.0, 1e-3 / d, 0.0),
-    );
-    while e.time() < 0.015 {
-        e.step().unwrap();
-    }
+    let mut e = stopped(&scene, &plan);
     let step = muroll * G * plan.dt / (0.4 * R * R);
     let (mut lo, mut hi): (Real, Real) = (Real::INFINITY, 0.0);
     while e.time() < 0.02 {
