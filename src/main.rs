@@ -79,6 +79,10 @@ enum Command {
         /// The repository root holding validation/cases/.
         #[arg(long, default_value = ".")]
         root: PathBuf,
+        /// Measure the runs already in target/validation/ (after a change to the measures or
+        /// tolerances) instead of running both codes again.
+        #[arg(long)]
+        reuse: bool,
     },
     /// Help on a deck command (`demdeck help contact`), or list them all.
     Help { topic: Option<String> },
@@ -88,7 +92,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Help { topic } => help(topic.as_deref()),
-        Command::Validate { cases, root } => validate(cases, root),
+        Command::Validate { cases, root, reuse } => validate(cases, root, reuse),
         Command::Check { deck, set, out } => {
             let out = out.unwrap_or_else(|| default_out(&deck));
             let (sources, result) = check::diagnose(&deck, &set, &out);
@@ -236,7 +240,7 @@ fn main() -> ExitCode {
 }
 
 /// `demdeck validate`: every chosen case in turn, a line per case, then the report.
-fn validate(cases: Vec<String>, root: PathBuf) -> ExitCode {
+fn validate(cases: Vec<String>, root: PathBuf, reuse: bool) -> ExitCode {
     use demdeck::validate;
     if !validate::liggghts_available() {
         eprintln!("error: {}", validate::INSTALL_HINT);
@@ -249,7 +253,10 @@ fn validate(cases: Vec<String>, root: PathBuf) -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    let opts = validate::Options::in_repository(&root, demdeck);
+    let opts = validate::Options {
+        reuse,
+        ..validate::Options::in_repository(&root, demdeck)
+    };
     let all = validate::case_names(&opts.cases);
     if all.is_empty() {
         eprintln!(
@@ -265,7 +272,14 @@ fn validate(cases: Vec<String>, root: PathBuf) -> ExitCode {
     }
     let mut failed = false;
     for name in &cases {
-        eprintln!("{name}: running LIGGGHTS, then demdeck ...");
+        eprintln!(
+            "{name}: {}",
+            if reuse {
+                "measuring the existing runs (running those missing) ..."
+            } else {
+                "running LIGGGHTS, then demdeck ..."
+            }
+        );
         match validate::run_case(name, &opts) {
             Ok(r) => {
                 println!(
@@ -330,7 +344,7 @@ fn help(topic: Option<&str>) -> ExitCode {
             );
             println!("       demdeck check DECK [--set NAME=VALUE]...");
             println!("       demdeck liggghts DECK [-o DIR] [--set NAME=VALUE]...");
-            println!("       demdeck validate [CASE]... [--root DIR]");
+            println!("       demdeck validate [CASE]... [--root DIR] [--reuse]");
             println!("       demdeck help COMMAND | units\n");
             println!("Deck commands (one per line; `#` comments; `&` continues a line):");
             for c in registry::COMMANDS {

@@ -43,33 +43,18 @@ fn rolling() {
     case("rolling");
 }
 
-/// About 2 min each on one core (LIGGGHTS ~70 s, demdeck ~50 s). Three seeds, so that an
-/// offset between the codes shows apart from one realization's chaos.
+/// Three seeds (case.toml), so that an offset between the codes shows apart from one
+/// realization's chaos: about 2 min per seed on one core (LIGGGHTS ~70 s, demdeck ~50 s),
+/// two seeds at a time.
 #[test]
 fn bed() {
     case("bed");
 }
 
 #[test]
-fn bed_seed8() {
-    case("bed_seed8");
-}
-
-#[test]
-fn bed_seed9() {
-    case("bed_seed9");
-}
-
-#[test]
 #[ignore = "bulk case, minutes per code: `demdeck validate slump`"]
 fn slump() {
     case("slump");
-}
-
-#[test]
-#[ignore = "bulk case, minutes per code: `demdeck validate slump_seed2018`"]
-fn slump_seed2018() {
-    case("slump_seed2018");
 }
 
 #[test]

@@ -178,6 +178,12 @@ pub fn run<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) -> 
 /// Slots `pj`/`hist` of row i of the half lists: the pairs (i, j > i) that touch. Adds
 /// i's own terms to `own` (force, torque sums, continued in slot order across calls);
 /// `jside(slot within pj, j, force)` takes each touching pair's force.
+///
+/// In chunks of [`SCREEN`] slots, two phases: a screen on positions, branch-free, keeps the
+/// touching slots and clears the others' history (a settled bed's list has about as many
+/// touching as non-touching slots, in no predictable pattern, so a branch per slot
+/// mispredicts often); then the law runs over the kept slots in slot order, the sums those
+/// of one loop over the slots.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn row<const T: bool, const R: bool, const P: bool>(
@@ -189,6 +195,7 @@ fn row<const T: bool, const R: bool, const P: bool>(
     hist: &mut [Vec3],
     worst: &mut Worst,
     own: &mut (Vec3, Vec3),
+    kept: &mut Kept,
     mut jside: impl FnMut(usize, usize, &PairForce),
 ) {
     let (xi, ti) = (k.x[i], k.template[i]);
@@ -198,36 +205,68 @@ fn row<const T: bool, const R: bool, const P: bool>(
         r: k.radius[i],
         inv_inertia: k.inv_inertia[i],
     };
-    for (s, (&j, h)) in pj.iter().zip(hist.iter_mut()).enumerate() {
-        let j = j as usize;
-        let mut d = xi - k.x[j];
-        if P {
-            d = c.per.image(d);
-        }
-        let dist2 = d.norm_squared();
-        let rs = a.r + k.radius[j];
-        if dist2 >= rs * rs {
+    for (c0, (pj, hist)) in pj.chunks(SCREEN).zip(hist.chunks_mut(SCREEN)).enumerate() {
+        let mut n = 0;
+        for (s, (&j, h)) in pj.iter().zip(hist.iter_mut()).enumerate() {
+            let j = j as usize;
+            let d = separation::<P>(c, xi, k.x[j]);
+            let dist2 = d.norm_squared();
+            let rs = a.r + k.radius[j];
+            let touch = dist2 < rs * rs;
+            kept[n] = (s as u8, d, dist2);
+            n += touch as usize;
             if T {
-                *h = Vec3::zeros();
+                *h = std::hint::select_unpredictable(touch, *h, Vec3::zeros());
             }
-            continue;
         }
-        // Lists hold only pairs with a law, so the lookup does not fail in practice.
-        let Some(p) = c.plan.pair(ti, k.template[j]) else {
-            continue;
-        };
-        let b = Side {
-            v: v[j],
-            w: w[j],
-            r: k.radius[j],
-            inv_inertia: k.inv_inertia[j],
-        };
-        let (delta, pf) = contact::pair_force::<T, R>(p, d, dist2, &a, &b, h, c.hist_dt, c.plan.dt);
-        own.0 += pf.f;
-        own.1 += pf.ti;
-        jside(s, j, &pf);
-        worst.add(delta, 2.0 * a.r.min(b.r), i);
+        for &(s, d, dist2) in &kept[..n] {
+            let s = s as usize;
+            let j = pj[s] as usize;
+            // Lists hold only pairs with a law, so the lookup does not fail in practice.
+            let Some(p) = c.plan.pair(ti, k.template[j]) else {
+                continue;
+            };
+            let b = Side {
+                v: v[j],
+                w: w[j],
+                r: k.radius[j],
+                inv_inertia: k.inv_inertia[j],
+            };
+            let (delta, pf) = contact::pair_force::<T, R>(
+                p,
+                d,
+                dist2,
+                &a,
+                &b,
+                &mut hist[s],
+                c.hist_dt,
+                c.plan.dt,
+            );
+            own.0 += pf.f;
+            own.1 += pf.ti;
+            jside(c0 * SCREEN + s, j, &pf);
+            worst.add(delta, 2.0 * a.r.min(b.r), i);
+        }
     }
+}
+
+/// Slots screened at a time in [`row`] (a row of a settled bed holds about four).
+const SCREEN: usize = 32;
+
+/// The touching slots of a screened chunk: the slot in the chunk, the separation x_i - x_j
+/// and its square. One buffer per pass, reused by every row (a fresh one per row would be
+/// cleared per row).
+type Kept = [(u8, Vec3, Real); SCREEN];
+
+fn kept_buffer() -> Kept {
+    [(0, Vec3::zeros(), 0.0); SCREEN]
+}
+
+/// x_i - x_j, the minimum image with periodic axes (`P`).
+#[inline(always)]
+fn separation<const P: bool>(c: &Pass, xi: Vec3, xj: Vec3) -> Vec3 {
+    let d = xi - xj;
+    if P { c.per.image(d) } else { d }
 }
 
 /// Row i's pairs: the j-side terms of partners in its zone scatter into `f`/`t` (slices
@@ -246,17 +285,40 @@ fn pairs_of<const T: bool, const R: bool, const P: bool>(
     (f, t): (&mut [Vec3], &mut [Vec3]),
     out: &mut [SlotForce],
     worst: &mut Worst,
+    kept: &mut Kept,
 ) {
     let mut own = (Vec3::zeros(), Vec3::zeros());
     let (hi, hb) = hist.split_at_mut(inside.len());
-    row::<T, R, P>(c, k, vw, i, inside, hi, worst, &mut own, |_, j, pf| {
-        f[j - base] -= pf.f;
-        t[j - base] += pf.tj;
-    });
+    row::<T, R, P>(
+        c,
+        k,
+        vw,
+        i,
+        inside,
+        hi,
+        worst,
+        &mut own,
+        kept,
+        |_, j, pf| {
+            f[j - base] -= pf.f;
+            t[j - base] += pf.tj;
+        },
+    );
     out.fill(SlotForce::default());
-    row::<T, R, P>(c, k, vw, i, beyond, hb, worst, &mut own, |s, _, pf| {
-        out[s] = SlotForce { f: pf.f, t: pf.tj };
-    });
+    row::<T, R, P>(
+        c,
+        k,
+        vw,
+        i,
+        beyond,
+        hb,
+        worst,
+        &mut own,
+        kept,
+        |s, _, pf| {
+            out[s] = SlotForce { f: pf.f, t: pf.tj };
+        },
+    );
     f[i - base] += own.0;
     t[i - base] += own.1;
 }
@@ -270,6 +332,7 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
     let (k, [v, w, f, torque]) = split(a.state);
     let (nf, ms) = (c.n_facets, c.mesh_slots);
     let (mut pairs, mut walls, mut bad) = (Worst::NONE, Worst::NONE, None);
+    let mut kept = kept_buffer();
     for i in 0..k.x.len() {
         let (inside, beyond) = (
             nl.start[i] as usize..nl.split[i] as usize,
@@ -287,6 +350,7 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
             (f, torque),
             &mut a.cross[e..e + beyond.len()],
             &mut pairs,
+            &mut kept,
         );
         let (fx, tx) = cross_terms(
             a.cross,
@@ -358,7 +422,7 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
     }
     let (vr, wr) = (&*v, &*w);
     let zone = |z: ZoneTask| {
-        let mut worst = Worst::NONE;
+        let (mut worst, mut kept) = (Worst::NONE, kept_buffer());
         let (s0, e0) = (start[z.z0] as usize, cross0[z.z0] as usize);
         for i in z.z0..z.z1 {
             let (inside, beyond) = (
@@ -377,6 +441,7 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
                 (&mut *z.f, &mut *z.t),
                 &mut z.cross[e..e + beyond.len()],
                 &mut worst,
+                &mut kept,
             );
         }
         worst

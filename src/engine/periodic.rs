@@ -20,9 +20,11 @@ pub struct Periodic {
     /// Period per axis (0 on non-periodic axes, so the image shift vanishes there).
     pub len: Vec3,
     inv: Vec3,
-    /// Half period per axis (0 on non-periodic axes).
-    half: Vec3,
 }
+
+/// 1.5 * 2^52: (x + ROUND) - ROUND is x rounded to the nearest integer for |x| < 2^51, in
+/// two exact steps.
+const ROUND: Real = 6755399441055744.0;
 
 impl Periodic {
     pub fn new(scene: &Scene) -> Self {
@@ -40,21 +42,19 @@ impl Periodic {
             hi: d.hi,
             len,
             inv,
-            half: 0.5 * len,
         }
     }
 
-    /// Minimum image of a separation vector shorter than 1.5 periods (as between two
-    /// positions inside the period). Compares instead of rounding (`round` is a libm call
-    /// on baseline x86-64), and without branches: in a box a dozen diameters wide a sixth
-    /// of the pairs cross the boundary along each periodic axis, in no predictable order.
-    /// On non-periodic axes the shift is +-0, which leaves `d` unchanged.
+    /// Minimum image of a separation vector: d - L round(d/L) per axis (at exactly half a
+    /// period either image). Rounds by adding and subtracting [`ROUND`] (`round` is a libm
+    /// call on baseline x86-64) and without branches (a comparison would become one): in a
+    /// box a dozen diameters wide a sixth of the pairs cross the boundary along each
+    /// periodic axis, in no predictable order. On non-periodic axes L = 1/L = 0.
     #[inline(always)]
     pub fn image(&self, mut d: Vec3) -> Vec3 {
         for a in 0..3 {
-            let (h, l) = (self.half[a], self.len[a]);
-            let side = (d[a] > h) as u8 as Real - (d[a] < -h) as u8 as Real;
-            d[a] -= side * l;
+            let k = (d[a] * self.inv[a] + ROUND) - ROUND;
+            d[a] -= k * self.len[a];
         }
         d
     }
@@ -117,4 +117,36 @@ pub fn check(scene: &Scene) -> Option<Diagnostic> {
             MIN_CELLS as Real * cell
         ))
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The image is the shortest of d + k L along periodic axes (within rounding of one
+    /// subtraction), whatever the number of periods; other axes are left unchanged.
+    #[test]
+    fn image_is_the_nearest_copy() {
+        let lo = Vec3::new(0.0, -0.3, 0.0);
+        let hi = Vec3::new(0.06, 0.3, 1.0);
+        let p = Periodic::from_domain(Aabb { lo, hi }, [true, true, false]);
+        for k in -400..=400 {
+            let d = Vec3::new(k as Real * 4.1e-4, k as Real * -3.7e-3, k as Real * 0.01);
+            let m = p.image(d);
+            for (a, l) in [(0, 0.06), (1, 0.6)] {
+                assert!(
+                    m[a].abs() <= 0.5 * l * (1.0 + 1e-12),
+                    "axis {a}: {} -> {}",
+                    d[a],
+                    m[a]
+                );
+                let periods = (d[a] - m[a]) / l;
+                assert!(
+                    (periods - periods.round()).abs() < 1e-9,
+                    "axis {a}: {periods}"
+                );
+            }
+            assert_eq!(m.z, d.z);
+        }
+    }
 }

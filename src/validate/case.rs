@@ -87,11 +87,46 @@ impl CaseToml {
         Ok(CaseToml { top, quantities })
     }
 
+    /// `seeds = "7 8 9"`: the case is run once per seed (`--set seed=N`, so the deck says
+    /// `seed ${seed}`) and compared on the means; empty when the key is missing.
+    pub fn seeds(&self) -> Result<Vec<u64>, String> {
+        (self.str("seeds").split_whitespace())
+            .map(|s| {
+                s.parse()
+                    .map_err(|_| format!("case.toml: seeds: `{s}` is not a whole number"))
+            })
+            .collect()
+    }
+
     /// A top-level string ("" when missing).
     pub fn str(&self, key: &str) -> &str {
         match self.top.get(key) {
             Some(Value::Str(s)) => s,
             _ => "",
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> CaseToml {
+        let path = std::env::temp_dir().join(format!("case-{}.toml", std::process::id()));
+        std::fs::write(&path, text).unwrap();
+        let t = CaseToml::read(&path).unwrap();
+        std::fs::remove_file(&path).unwrap();
+        t
+    }
+
+    #[test]
+    fn seeds_are_whole_numbers_or_an_error() {
+        assert_eq!(
+            parse("seeds = \"7 8  9\"\n").seeds().unwrap(),
+            vec![7, 8, 9]
+        );
+        assert!(parse("dump = \"bed\"\n").seeds().unwrap().is_empty());
+        let e = parse("seeds = \"7 x\"\n").seeds().unwrap_err();
+        assert!(e.contains("`x` is not a whole number"), "{e}");
     }
 }

@@ -427,9 +427,22 @@ fn slump(scene: &Scene, r: &Runs) -> Measures {
         slump_angle(scene, last(&r.liggghts)?)?,
     );
     let ke = |fr: &[Frame]| last(fr).map(|f| kinetic_energy(scene, f));
+    // The mean height of the particle centres above the plate: the heap's shape in one
+    // number (a steeper heap in the same ring stands higher), with less scatter between
+    // realizations than the fitted angle.
+    let up = up(scene).normalize();
+    let height = |fr: &[Frame]| {
+        last(fr).map(|f| f.x.iter().map(|x| x.dot(&up)).sum::<Real>() / f.x.len() as Real)
+    };
     Ok(vec![
         m("angle", d.mean, l.mean, None),
         m("sector_spread", d.std, l.std, None),
+        m(
+            "mean_height",
+            height(&r.demdeck)?,
+            height(&r.liggghts)?,
+            None,
+        ),
         m(
             "final_kinetic_energy",
             ke(&r.demdeck)?,

@@ -32,6 +32,9 @@ pub struct Options {
     pub work: PathBuf,
     /// The demdeck executable.
     pub demdeck: PathBuf,
+    /// Measure the runs already in `work` (after a change to the measures or tolerances)
+    /// instead of running both codes again; a realization without them still runs.
+    pub reuse: bool,
 }
 
 impl Options {
@@ -41,6 +44,7 @@ impl Options {
             cases: root.join("validation/cases"),
             work: root.join("target/validation"),
             demdeck,
+            reuse: false,
         }
     }
 }
@@ -149,7 +153,9 @@ pub fn export_case(name: &str, opts: &Options) -> Result<Exported, String> {
         .map_err(|_| format!("{} does not build", deck.display()))?
         .scene;
     let lig_dir = work.join("liggghts");
-    let _ = std::fs::remove_dir_all(&work);
+    if !opts.reuse {
+        let _ = std::fs::remove_dir_all(&work);
+    }
     let report = liggghts::export(&scene, &lig_dir).map_err(|e| e.to_string())?;
     stale_check(name, &deck, &dir, &lig_dir, &toml)?;
     Ok(Exported {
@@ -161,60 +167,154 @@ pub fn export_case(name: &str, opts: &Options) -> Result<Exported, String> {
     })
 }
 
-/// Export, run both codes, measure, compare, write the case's report and plots.
-pub fn run_case(name: &str, opts: &Options) -> Result<CaseResult, String> {
-    let Exported {
-        toml,
-        scene,
-        report,
-        work,
-        deck,
-    } = export_case(name, opts)?;
+/// One run of both codes on a case's deck, as committed or with one of its seeds.
+struct Realization {
+    seed: Option<u64>,
+    measured: Vec<Measured>,
+    curves: Vec<Curve>,
+    wall_demdeck: Real,
+    wall_liggghts: Real,
+}
+
+/// Run LIGGGHTS and demdeck on case `name` (its deck with `--set seed=N` when `seed` is
+/// given, exported afresh into `seed-N/`), read both dumps and measure them.
+fn realize(
+    name: &str,
+    ex: &Exported,
+    seed: Option<u64>,
+    threads: Option<usize>,
+    opts: &Options,
+) -> Result<Realization, String> {
+    let sets: Vec<String> = seed.iter().map(|s| format!("seed={s}")).collect();
+    let (work, fresh);
+    let (scene, report) = match seed {
+        None => {
+            work = ex.work.clone();
+            (&ex.scene, &ex.report)
+        }
+        Some(s) => {
+            work = ex.work.join(format!("seed-{s}"));
+            let (_, built) = crate::scene::load(&ex.deck, &sets);
+            let scene = built
+                .map_err(|_| format!("case {name}: the deck does not build with seed {s}"))?
+                .scene;
+            let report =
+                liggghts::export(&scene, &work.join("liggghts")).map_err(|e| e.to_string())?;
+            fresh = (scene, report);
+            (&fresh.0, &fresh.1)
+        }
+    };
     let lig_dir = work.join("liggghts");
-    let dump = toml.str("dump");
+    let dump = ex.toml.str("dump");
     let file = &(report.dumps.iter())
         .find(|d| d.name == dump)
         .ok_or_else(|| format!("case {name}: the deck has no dump `{dump}`"))?
         .file;
-    if !liggghts_available() {
-        return Err(INSTALL_HINT.into());
-    }
-    let wall_liggghts = run(
-        Command::new("liggghts")
-            // Not `-screen none`: LIGGGHTS 3.8 then crashes reading a mesh (it prints to screen).
-            .args(["-in", liggghts::export::SCRIPT, "-echo", "none"])
-            .current_dir(&lig_dir),
-        &format!("liggghts for case {name}"),
-    )?;
     let out = work.join("demdeck");
-    let wall_demdeck = run(
-        Command::new(&opts.demdeck)
-            .arg("run")
-            .arg(&deck)
-            .arg("--out")
-            .arg(&out)
-            .arg("--quiet"),
-        &format!("demdeck for case {name}"),
-    )?;
+    let (h5, walls_file) = (out.join(format!("{dump}.h5")), work.join(WALL_TIMES));
+    let reused = (opts.reuse && h5.exists() && lig_dir.join(file).exists())
+        .then(|| std::fs::read_to_string(&walls_file).ok())
+        .flatten()
+        .and_then(|s| serde_json::from_str::<(Real, Real)>(&s).ok());
+    let (wall_demdeck, wall_liggghts) = match reused {
+        Some(walls) => walls,
+        None => {
+            let wall_liggghts = run(
+                Command::new("liggghts")
+                    // Not `-screen none`: LIGGGHTS 3.8 then crashes reading a mesh (it prints
+                    // to screen).
+                    .args(["-in", liggghts::export::SCRIPT, "-echo", "none"])
+                    .current_dir(&lig_dir),
+                &format!("liggghts for case {name}"),
+            )?;
+            let mut demdeck = Command::new(&opts.demdeck);
+            demdeck
+                .arg("run")
+                .arg(&ex.deck)
+                .arg("--out")
+                .arg(&out)
+                .arg("--quiet");
+            for s in &sets {
+                demdeck.args(["--set", s]);
+            }
+            if let Some(n) = threads {
+                demdeck.args(["--threads", &n.to_string()]);
+            }
+            let wall_demdeck = run(&mut demdeck, &format!("demdeck for case {name}"))?;
+            let walls = (wall_demdeck, wall_liggghts);
+            let json = serde_json::to_string(&walls).map_err(|e| e.to_string())?;
+            std::fs::write(&walls_file, json).map_err(|e| e.to_string())?;
+            walls
+        }
+    };
     let runs = Runs {
-        demdeck: liggghts::read_h5(&out.join(format!("{dump}.h5"))).map_err(|e| e.to_string())?,
+        demdeck: liggghts::read_h5(&h5).map_err(|e| e.to_string())?,
         liggghts: liggghts::read_custom(&lig_dir.join(file), scene.timestep)
             .map_err(|e| e.to_string())?,
     };
-    // `measure = "bed"` lets another folder (a second seed, say) reuse a case's measures.
-    let kind = Some(toml.str("measure")).filter(|k| !k.is_empty());
-    let (measured, curves) = measures::measure(kind.unwrap_or(name), &scene, &runs)?;
-    let rows = compare(name, &toml, measured)?;
-    let plots = plot(&work, &curves);
-    let markdown = section(name, &toml, &rows, wall_demdeck, wall_liggghts, &plots);
-    std::fs::write(work.join("report.md"), &markdown).map_err(|e| e.to_string())?;
+    let (measured, curves) = measures::measure(name, scene, &runs)?;
+    Ok(Realization {
+        seed,
+        measured,
+        curves,
+        wall_demdeck,
+        wall_liggghts,
+    })
+}
+
+/// Each quantity's mean over the realizations (the first one's closed form).
+fn mean_over(runs: &[Realization]) -> Vec<Measured> {
+    let n = runs.len() as Real;
+    let mean = |name: &str, code: fn(&Measured) -> Real| {
+        (runs.iter())
+            .flat_map(|r| r.measured.iter().filter(|m| m.name == name).map(code))
+            .sum::<Real>()
+            / n
+    };
+    (runs[0].measured.iter())
+        .map(|m| Measured {
+            name: m.name,
+            demdeck: mean(m.name, |m| m.demdeck),
+            liggghts: mean(m.name, |m| m.liggghts),
+            analytic: m.analytic,
+        })
+        .collect()
+}
+
+/// Export, run both codes (once, or once per seed of `seeds` in case.toml, as many at a
+/// time as there are cores), measure, compare, write the case's report and plots.
+pub fn run_case(name: &str, opts: &Options) -> Result<CaseResult, String> {
+    let ex = export_case(name, opts)?;
+    if !liggghts_available() {
+        return Err(INSTALL_HINT.into());
+    }
+    let seeds = ex.toml.seeds()?;
+    let runs: Vec<Realization> = if seeds.is_empty() {
+        vec![realize(name, &ex, None, None, opts)?]
+    } else {
+        use rayon::prelude::*;
+        // Seeds run side by side, so each demdeck run gets one thread (the results do not
+        // depend on it).
+        (seeds.par_iter())
+            .map(|&s| realize(name, &ex, Some(s), Some(1), opts))
+            .collect::<Result<_, _>>()?
+    };
+    let rows = compare(name, &ex.toml, mean_over(&runs))?;
+    let plots = plot(&ex.work, &runs[0].curves);
+    let wall_demdeck = runs.iter().map(|r| r.wall_demdeck).sum();
+    let wall_liggghts = runs.iter().map(|r| r.wall_liggghts).sum();
+    let mut markdown = section(name, &ex.toml, &rows, wall_demdeck, wall_liggghts, &plots);
+    if !seeds.is_empty() {
+        markdown.push_str(&seed_table(&rows, &runs));
+    }
+    std::fs::write(ex.work.join("report.md"), &markdown).map_err(|e| e.to_string())?;
     let summary = Summary {
         passed: rows.iter().all(|r| r.ok),
         wall_demdeck,
         wall_liggghts,
     };
     let json = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
-    std::fs::write(work.join(SUMMARY), json).map_err(|e| e.to_string())?;
+    std::fs::write(ex.work.join(SUMMARY), json).map_err(|e| e.to_string())?;
     Ok(CaseResult {
         name: name.to_string(),
         rows,
@@ -222,6 +322,48 @@ pub fn run_case(name: &str, opts: &Options) -> Result<CaseResult, String> {
         wall_liggghts,
         markdown,
     })
+}
+
+/// Every seed's values, and each quantity's difference per seed with its standard error:
+/// what the compared means rest on.
+fn seed_table(rows: &[Row], runs: &[Realization]) -> String {
+    let mut md = String::from("Per seed (demdeck / LIGGGHTS):\n\n| seed |");
+    for r in rows {
+        md.push_str(&format!(" {} |", r.m.name));
+    }
+    md.push_str(&format!("\n|---|{}\n", "---|".repeat(rows.len())));
+    fn value<'a>(run: &'a Realization, name: &str) -> Option<&'a Measured> {
+        run.measured.iter().find(|m| m.name == name)
+    }
+    for run in runs {
+        md.push_str(&format!("| {} |", run.seed.unwrap_or_default()));
+        for r in rows {
+            match value(run, r.m.name) {
+                Some(m) => md.push_str(&format!(" {:.5e} / {:.5e} |", m.demdeck, m.liggghts)),
+                None => md.push_str(" - |"),
+            }
+        }
+        md.push('\n');
+    }
+    md.push_str(&format!(
+        "\nMean difference (demdeck - LIGGGHTS) over the {} seeds, with the standard error of \
+         that mean (sample standard deviation of the per-seed differences / sqrt(n)):\n\n",
+        runs.len()
+    ));
+    for r in rows {
+        let d: Vec<Real> = (runs.iter())
+            .filter_map(|run| value(run, r.m.name).map(|m| m.demdeck - m.liggghts))
+            .collect();
+        let s = crate::measure::Stat::from_samples(&d);
+        md.push_str(&format!(
+            "- {}: {:+.4e} +- {:.2e}\n",
+            r.m.name,
+            s.mean,
+            s.std / (d.len() as Real).sqrt()
+        ));
+    }
+    md.push('\n');
+    md
 }
 
 /// The committed export must be what the deck exports now.
@@ -358,6 +500,8 @@ struct Summary {
 }
 
 const SUMMARY: &str = "summary.json";
+/// Both codes' wall times of a realization's runs, kept beside them for `reuse`.
+const WALL_TIMES: &str = "wall_times.json";
 
 /// `report.md` in `opts.work`: a table of every case run there (verdict, both wall times
 /// of its run), then each case's report (plots linked relative to it).
