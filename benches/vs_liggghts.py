@@ -13,7 +13,8 @@ Scenes:
                           exports (LIGGGHTS runs their moving walls as meshes), whole runs timed
   clumps                  demdeck only: settled bed of 10-sphere gravel clumps (decks/bench/clumps.deck)
 
-Bench decks settle first (not timed), then run a warm-up block and three timed blocks. Both
+Bench decks settle first (not timed; demdeck settles once per scene and continues from that
+checkpoint, as LIGGGHTS from its restart file), then run a warm-up block and three timed blocks. Both
 codes run alternately (LIGGGHTS, demdeck, LIGGGHTS, demdeck, ...) for each thread/rank count.
 Printed per scene and thread count: particle-steps per second of each code (median over
 timed blocks and repetitions), their ratio, the steps timed, demdeck's time per engine
@@ -66,10 +67,21 @@ def liggghts_cmd(ranks, args):
     return base + args
 
 
-def demdeck(deck, threads, out, sets, timed):
-    """Run a deck; return (p-steps/s per timed stage, particles, summary, peak RSS KiB)."""
+def demdeck(deck, threads, out, sets, timed, settled=None):
+    """Run a deck; return (p-steps/s per timed stage, particles, summary, peak RSS KiB).
+    With `settled`: the first run settles there and writes the bench deck's checkpoint
+    (`restart ... file settled.ckpt`); later runs continue from a copy of it, so each
+    scene settles once (the results are bit-identical to settling again)."""
+    restart = []
+    if settled is not None:
+        if os.path.exists(os.path.join(settled, "settled.ckpt")):
+            shutil.rmtree(out, ignore_errors=True)
+            shutil.copytree(settled, out)
+            restart = ["--restart", os.path.join(out, "settled.ckpt")]
+        else:
+            out = settled
     _, rss = run([DEMDECK, "run", os.path.join(ROOT, deck), "--quiet", "--threads", str(threads),
-                  "--out", out] + sets, ROOT)
+                  "--out", out] + sets + restart, ROOT)
     s = json.load(open(os.path.join(out, "summary.json")))
     runs = [st for st in s["stages"] if st["kind"] == "run"]
     stages = runs[-3:] if timed == "blocks" else runs
@@ -123,7 +135,8 @@ def bed(scene, threads, reps, have_liggghts, sets=(), label=None):
                 out, rss = run(liggghts_cmd(t, ["-in", "in.bench", "-var", "TAG", scene, "-var", "NT", str(nt)]), work)
                 lg += loops(out, "blocks")
                 lrss = max(lrss, rss)
-            rates, _, s, rss = demdeck("decks/bench/bed.deck", t, os.path.join(work, f"dd{t}"), sets, "blocks")
+            rates, _, s, rss = demdeck("decks/bench/bed.deck", t, os.path.join(work, f"dd{t}"), sets, "blocks",
+                                       os.path.join(work, "settled"))
             dd += rates
             drss = max(drss, rss)
         row(label or f"{scene} ({n})", t, lg, dd, f"3 x {nt}", stages_of(s), drss * 1024 / n, lrss * 1024 / n)
@@ -144,7 +157,8 @@ def deck_scene(scene, threads, reps, have_liggghts):
                 out, rss = run(liggghts_cmd(t, ["-in", "in.liggghts", "-echo", "none"]), lgdir)
                 lg += loops(out, timed)
                 lrss = max(lrss, rss)
-            rates, n, s, rss = demdeck(deck, t, os.path.join(work, f"dd{t}"), [], timed)
+            settled = os.path.join(work, "settled") if timed == "blocks" else None
+            rates, n, s, rss = demdeck(deck, t, os.path.join(work, f"dd{t}"), [], timed, settled)
             dd += rates
             drss = max(drss, rss)
         runs = [st for st in s["stages"] if st["kind"] == "run"]

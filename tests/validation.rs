@@ -82,7 +82,20 @@ fn committed_exports_are_current() {
     let names = demdeck::validate::case_names(&opts.cases);
     assert!(names.len() >= 8, "cases: {names:?}");
     for name in &names {
-        demdeck::validate::export_case(name, &opts).unwrap_or_else(|e| panic!("{e}"));
+        let ex = demdeck::validate::export_case(name, &opts).unwrap_or_else(|e| panic!("{e}"));
+        // Each seed of a chaotic case reaches the deck's `seed` through `--set seed=N`.
+        for seed in ex
+            .toml
+            .seeds()
+            .unwrap_or_else(|e| panic!("case {name}: {e}"))
+        {
+            let (_, built) = demdeck::scene::load(&ex.deck, &[format!("seed={seed}")]);
+            let scene = built.unwrap_or_else(|_| panic!("case {name}: no build with seed {seed}"));
+            assert_eq!(
+                scene.scene.seed, seed,
+                "case {name}: `seed ${{seed}}` in its deck"
+            );
+        }
     }
     let _ = std::fs::remove_dir_all(&opts.work);
 }
