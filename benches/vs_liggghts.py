@@ -39,7 +39,7 @@ BEDS = {
     # name: (N, L box side m, HINS top of insertion m, settle time s, steps per timed block)
     "bed2k": (2000, 0.06, 0.14, 0.4, 3000),
     "bed20k": (20000, 0.19, 0.14, 0.4, 500),
-    "bed100k": (100000, 0.42, 0.14, 0.4, 200),
+    "bed100k": (100000, 0.42, 0.16, 0.4, 200),  # 0.14 holds only 99,558
 }
 DECKS = {
     # name: (deck, timed stages: "blocks" = the last three run stages, "all" = every run)

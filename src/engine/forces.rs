@@ -212,11 +212,12 @@ fn row<const T: bool, const R: bool, const P: bool>(
             let d = separation::<P>(c, xi, k.x[j]);
             let dist2 = d.norm_squared();
             let rs = a.r + k.radius[j];
-            let touch = dist2 < rs * rs;
-            kept[n] = (s as u8, d, dist2);
-            n += touch as usize;
+            let touch = touch_mask(dist2, rs * rs);
+            // n <= s < SCREEN: the mask only tells the compiler so (no bounds check).
+            kept[n & (SCREEN - 1)] = (s as u8, d, dist2);
+            n += (touch & 1) as usize;
             if T {
-                *h = std::hint::select_unpredictable(touch, *h, Vec3::zeros());
+                *h = h.map(|a| Real::from_bits(a.to_bits() & touch));
             }
         }
         for &(s, d, dist2) in &kept[..n] {
@@ -260,6 +261,15 @@ type Kept = [(u8, Vec3, Real); SCREEN];
 
 fn kept_buffer() -> Kept {
     [(0, Vec3::zeros(), 0.0); SCREEN]
+}
+
+/// All bits set if `dist2 < rs2`, else none, from the sign of the difference (exact: it
+/// is zero only for equal operands; a NaN separation may count as touching, but the guard
+/// stops a run whose positions are not finite the step before). Integer arithmetic, so
+/// that the compiler does not turn its uses back into branches, as it does with a bool.
+#[inline(always)]
+fn touch_mask(dist2: Real, rs2: Real) -> u64 {
+    (((dist2 - rs2).to_bits() as i64) >> 63) as u64
 }
 
 /// x_i - x_j, the minimum image with periodic axes (`P`).

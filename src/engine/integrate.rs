@@ -44,18 +44,31 @@ pub fn initial(
         .into_par_iter()
         .enumerate()
         .map(|(b, (x, v, w, xb))| {
+            let r = b * chunk..b * chunk + x.len();
+            let own = (
+                &f[r.clone()],
+                &torque[r.clone()],
+                &inv_mass[r.clone()],
+                &inv_inertia[r],
+            );
             let (mut disp2, mut out) = (0.0, 0);
-            for r in 0..x.len() {
-                let i = b * chunk + r;
-                v[r] += f[i] * (h * inv_mass[i]);
-                x[r] += v[r] * dt;
-                w[r] += torque[i] * (h * inv_inertia[i]);
+            let kicks = own.0.iter().zip(own.1).zip(own.2.iter().zip(own.3));
+            for (((x, v), (w, xb)), ((f, t), (im, ii))) in
+                x.iter_mut().zip(v).zip(w.iter_mut().zip(xb)).zip(kicks)
+            {
+                *v += f * (h * im);
+                *x += *v * dt;
+                *w += t * (h * ii);
                 if per.any {
-                    xb[r] += per.wrap(&mut x[r]);
+                    *xb += per.wrap(x);
                 }
-                let p = x[r];
-                out += (0..3).any(|a| p[a] < removal.lo[a] || p[a] > removal.hi[a]) as usize;
-                disp2 = Real::max(disp2, (p - xb[r]).norm_squared());
+                let p = *x;
+                // `|`, not `||`: a branch per axis would cost more than the compares.
+                let outside = (0..3).fold(false, |o, a| {
+                    o | (p[a] < removal.lo[a]) | (p[a] > removal.hi[a])
+                });
+                out += outside as usize;
+                disp2 = Real::max(disp2, (p - *xb).norm_squared());
             }
             (disp2, out)
         })
