@@ -118,32 +118,3 @@ fn reordered_zoned_scenes_are_bit_identical_with_one_and_two_threads() {
     assert_eq!(zone_count(4 * ZONED_FROM + 500), ZONES);
     same_with_one_and_two_threads(4 * ZONED_FROM + 500, 600, 3);
 }
-
-/// The force pass's AVX2 copy (x86-64 CPUs that have it) gives the baseline copy's bits:
-/// sequential at 1 thread, zoned in parallel at 2. On a CPU without AVX2 both runs take
-/// the baseline copy.
-#[test]
-fn avx2_and_baseline_force_passes_are_bit_identical() {
-    use demdeck::engine::allow_avx2;
-    let bits = |r: &(Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64, usize)| {
-        (r.0.iter().chain(&r.1).chain(&r.2))
-            .flat_map(|v| v.iter().map(|c| c.to_bits()))
-            .collect::<Vec<u64>>()
-    };
-    for threads in [1, 2] {
-        allow_avx2(false);
-        let base = pour(threads, 2000, 1500);
-        allow_avx2(true);
-        let fast = pour(threads, 2000, 1500);
-        println!(
-            "{threads} threads: the pass ran {}",
-            demdeck::engine::force_isa()
-        );
-        assert!(base.4 > 2000 * 1500 / 400, "the pour must collide");
-        assert_eq!(base.4, fast.4, "contact counts differ at {threads} threads");
-        assert!(
-            bits(&base) == bits(&fast),
-            "states differ at {threads} threads"
-        );
-    }
-}

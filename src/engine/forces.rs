@@ -11,8 +11,6 @@
 //! above, except that the j-side terms of pairs reaching into a later zone go to a cross
 //! buffer; pass 2 per particle adds its cross terms (in slot order) and finishes it. The
 //! zones depend on the particle count only, so any thread count gives the same bits.
-//! On x86-64 CPUs with AVX2 the work units run in a copy compiled for it (`avx2_copy!`),
-//! with the same bits.
 
 use super::contact::{self, PairForce, Side};
 use super::integrate;
@@ -23,7 +21,6 @@ use super::walls::{self, MeshSlot, WallGeom};
 use crate::math::{Real, Vec3};
 use crate::scene::plan::Plan;
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Particles per parallel task of pass 2.
 const PARTICLES: usize = 512;
@@ -169,73 +166,12 @@ fn split(st: &mut State) -> (Consts<'_>, [&mut [Vec3]; 4]) {
     (k, [v, w, f, torque])
 }
 
-/// `$any::<G>(args)`, or its AVX2 copy `$avx` (see [`avx2_copy`]) where the CPU has AVX2.
-macro_rules! best {
-    ($avx:ident | $any:ident::<$($g:ident),*>($args:expr)) => {{
-        #[cfg(target_arch = "x86_64")]
-        let out = if avx2() {
-            // SAFETY: the CPU has AVX2, the only requirement of the AVX2 copy.
-            unsafe { $avx::<$($g),*>($args) }
-        } else {
-            $any::<$($g),*>($args)
-        };
-        #[cfg(not(target_arch = "x86_64"))]
-        let out = $any::<$($g),*>($args);
-        out
-    }};
-}
-
-/// The AVX2 copies are turned off ([`allow_avx2`]).
-static NO_AVX2: AtomicBool = AtomicBool::new(false);
-
-/// Let the pass run its AVX2 copies where the CPU has them (the default), or not: for
-/// tests that the two give the same bits.
-pub fn allow_avx2(allow: bool) {
-    NO_AVX2.store(!allow, Ordering::Relaxed);
-}
-
-/// Whether the AVX2 copies run.
-#[inline(always)]
-fn avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    if !NO_AVX2.load(Ordering::Relaxed) {
-        return std::arch::is_x86_feature_detected!("avx2");
-    }
-    false
-}
-
-/// `$avx`: the `#[inline(always)]` fn `$any` compiled for AVX2. The same operations in
-/// three-operand form: about 14 % fewer instructions on a settled bed (cachegrind), and the
-/// same bits, since neither copy fuses multiply-adds.
-macro_rules! avx2_copy {
-    ($avx:ident = $any:ident<$($g:ident),*>($t:ty) -> $o:ty) => {
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx2")]
-        fn $avx<$(const $g: bool),*>(args: $t) -> $o {
-            $any::<$($g),*>(args)
-        }
-    };
-}
-
-avx2_copy!(sequential_avx2 = sequential<T, R, P>((&Pass, Arrays)) -> Outcome);
-avx2_copy!(zone_rows_avx2 = zone_rows<T, R, P>((&Pass, &Consts, &Lists, ZoneTask)) -> Worst);
-avx2_copy!(finish_chunk_avx2 = finish_chunk<T, R>((&Pass, &Consts, &Cross, usize, ChunkParts)) -> (Worst, Option<usize>));
-
-/// The instruction set the pass runs in on this CPU, in words (`demdeck check`).
-pub fn isa() -> &'static str {
-    if avx2() {
-        "AVX2 (this CPU has it; the same numbers as on any x86-64)"
-    } else {
-        "baseline for this architecture"
-    }
-}
-
 /// Evaluate all forces into `state.f`/`state.torque` (and kick, with `pass.kick`).
 pub fn run<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) -> Outcome {
     if a.nl.zones.len() > 2 && rayon::current_num_threads() > 1 {
         parallel::<T, R, P>(c, a)
     } else {
-        best!(sequential_avx2 | sequential::<T, R, P>((c, a)))
+        sequential::<T, R, P>(c, a)
     }
 }
 
@@ -416,8 +352,7 @@ fn pairs_of<const T: bool, const R: bool, const P: bool>(
 /// All zones in order, each particle finished right after its row: when row i is reached,
 /// the rows of its zone below it have scattered into f[i] and the earlier zones have
 /// written its cross terms, so f[i] is complete. The sums are those of [`parallel`].
-#[inline(always)]
-fn sequential<const T: bool, const R: bool, const P: bool>((c, a): (&Pass, Arrays)) -> Outcome {
+fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) -> Outcome {
     let nl = &mut *a.nl;
     a.cross.resize(nl.cin.len(), SlotForce::default());
     let (k, [v, w, f, torque]) = split(a.state);
@@ -520,7 +455,7 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
         v: vr,
         w: wr,
     };
-    let zone = |z: ZoneTask| best!(zone_rows_avx2 | zone_rows::<T, R, P>((c, &k, &lists, z)));
+    let zone = |z: ZoneTask| zone_rows::<T, R, P>(c, &k, &lists, z);
     let pairs = tasks
         .into_par_iter()
         .map(zone)
@@ -545,9 +480,7 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
     )
         .into_par_iter()
         .enumerate()
-        .map(|(b, parts)| {
-            best!(finish_chunk_avx2 | finish_chunk::<T, R>((c, &k, &x, b * chunk, parts)))
-        })
+        .map(|(b, parts)| finish_chunk::<T, R>(c, &k, &x, b * chunk, parts))
         .reduce(
             || (Worst::NONE, None),
             |(wa, ba), (wb, bb)| {
@@ -580,7 +513,10 @@ struct Lists<'a> {
 /// Pass 1 of one zone: its rows, the j-side terms into its own slices.
 #[inline(always)]
 fn zone_rows<const T: bool, const R: bool, const P: bool>(
-    (c, k, l, z): (&Pass, &Consts, &Lists, ZoneTask),
+    c: &Pass,
+    k: &Consts,
+    l: &Lists,
+    z: ZoneTask,
 ) -> Worst {
     let (mut worst, mut kept) = (Worst::NONE, kept_buffer());
     let (s0, e0) = (l.start[z.z0] as usize, l.cross0[z.z0] as usize);
@@ -611,7 +547,11 @@ fn zone_rows<const T: bool, const R: bool, const P: bool>(
 /// Returns the wall contacts and the first bad particle.
 #[inline(always)]
 fn finish_chunk<const T: bool, const R: bool>(
-    (c, k, x, i0, (f, t, v, w, wh, mh, touch)): (&Pass, &Consts, &Cross, usize, ChunkParts),
+    c: &Pass,
+    k: &Consts,
+    x: &Cross,
+    i0: usize,
+    (f, t, v, w, wh, mh, touch): ChunkParts,
 ) -> (Worst, Option<usize>) {
     let (nf, ms) = (c.n_facets, c.mesh_slots);
     let (mut worst, mut bad) = (Worst::NONE, None);

@@ -31,7 +31,6 @@ pub mod walls;
 
 pub use bodies::Bodies;
 pub use counters::Counters;
-pub use forces::{allow_avx2, isa as force_isa};
 pub use insert::{InsertShort, place};
 pub use periodic::Periodic;
 pub use state::State;

@@ -443,11 +443,6 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
     let _ = writeln!(o, "  force pass: {}", force_pass(spheres, plan.clumps));
     let _ = writeln!(
         o,
-        "  force pass instructions: {}",
-        crate::engine::force_isa()
-    );
-    let _ = writeln!(
-        o,
         "  memory estimate: {:.1} MiB (about {} bytes per sphere)",
         (spheres * BYTES_PER_PARTICLE) as f64 / (1024.0 * 1024.0),
         BYTES_PER_PARTICLE
