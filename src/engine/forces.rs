@@ -447,26 +447,38 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
         });
     }
     let (vr, wr) = (&*v, &*w);
-    let lists = Lists {
-        start,
-        split,
-        pj,
-        cross0,
-        v: vr,
-        w: wr,
+    let zone = |z: ZoneTask| {
+        let (mut worst, mut kept) = (Worst::NONE, kept_buffer());
+        let (s0, e0) = (start[z.z0] as usize, cross0[z.z0] as usize);
+        for i in z.z0..z.z1 {
+            let (inside, beyond) = (
+                start[i] as usize..split[i] as usize,
+                split[i] as usize..start[i + 1] as usize,
+            );
+            let e = cross0[i] as usize - e0;
+            pairs_of::<T, R, P>(
+                c,
+                &k,
+                (vr, wr),
+                i,
+                z.z0,
+                (&pj[inside.clone()], &pj[beyond.clone()]),
+                &mut z.hist[inside.start - s0..beyond.end - s0],
+                (&mut *z.f, &mut *z.t),
+                &mut z.cross[e..e + beyond.len()],
+                &mut worst,
+                &mut kept,
+            );
+        }
+        worst
     };
-    let zone = |z: ZoneTask| zone_rows::<T, R, P>(c, &k, &lists, z);
     let pairs = tasks
         .into_par_iter()
         .map(zone)
         .reduce(|| Worst::NONE, Worst::merge);
     // Pass 2: per particle, its cross terms in slot order, then walls, gravity, kick; in
     // chunks, each a plain loop (a zip of seven per-item producers costs more than the work).
-    let x = Cross {
-        cross: a.cross,
-        cin0: &nl.cin0,
-        cin: &nl.cin,
-    };
+    let (cross, cin0, cin) = (&*a.cross, &nl.cin0, &nl.cin);
     let (nf, ms) = (c.n_facets, c.mesh_slots);
     let chunk = PARTICLES;
     let (walls, bad) = (
@@ -480,7 +492,22 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
     )
         .into_par_iter()
         .enumerate()
-        .map(|(b, parts)| finish_chunk::<T, R>(c, &k, &x, b * chunk, parts))
+        .map(|(b, (f, t, v, w, wh, mh, touch))| {
+            let (mut worst, mut bad) = (Worst::NONE, None);
+            for r in 0..f.len() {
+                let i = b * chunk + r;
+                let (fx, tx) = cross_terms(cross, &cin[cin0[i] as usize..cin0[i + 1] as usize]);
+                f[r] = fx + f[r];
+                t[r] = tx + t[r];
+                let body = (&mut v[r], &mut w[r], &mut f[r], &mut t[r]);
+                let rows = (&mut wh[r * nf..(r + 1) * nf], &mut mh[r * ms..(r + 1) * ms]);
+                if finish::<T, R>(c, &k, i, body, rows, &mut touch[r], &mut worst) && bad.is_none()
+                {
+                    bad = Some(i);
+                }
+            }
+            (worst, bad)
+        })
         .reduce(
             || (Worst::NONE, None),
             |(wa, ba), (wb, bb)| {
@@ -498,95 +525,6 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
         parallel: true,
     }
 }
-
-/// What every zone of pass 1 reads: the half lists' rows and cross entries, velocities
-/// and angular velocities.
-struct Lists<'a> {
-    start: &'a [u32],
-    split: &'a [u32],
-    pj: &'a [u32],
-    cross0: &'a [u32],
-    v: &'a [Vec3],
-    w: &'a [Vec3],
-}
-
-/// Pass 1 of one zone: its rows, the j-side terms into its own slices.
-#[inline(always)]
-fn zone_rows<const T: bool, const R: bool, const P: bool>(
-    c: &Pass,
-    k: &Consts,
-    l: &Lists,
-    z: ZoneTask,
-) -> Worst {
-    let (mut worst, mut kept) = (Worst::NONE, kept_buffer());
-    let (s0, e0) = (l.start[z.z0] as usize, l.cross0[z.z0] as usize);
-    for i in z.z0..z.z1 {
-        let (inside, beyond) = (
-            l.start[i] as usize..l.split[i] as usize,
-            l.split[i] as usize..l.start[i + 1] as usize,
-        );
-        let e = l.cross0[i] as usize - e0;
-        pairs_of::<T, R, P>(
-            c,
-            k,
-            (l.v, l.w),
-            i,
-            z.z0,
-            (&l.pj[inside.clone()], &l.pj[beyond.clone()]),
-            &mut z.hist[inside.start - s0..beyond.end - s0],
-            (&mut *z.f, &mut *z.t),
-            &mut z.cross[e..e + beyond.len()],
-            &mut worst,
-            &mut kept,
-        );
-    }
-    worst
-}
-
-/// Pass 2 of one chunk of particles from `i0`: cross terms, walls, gravity, kick.
-/// Returns the wall contacts and the first bad particle.
-#[inline(always)]
-fn finish_chunk<const T: bool, const R: bool>(
-    c: &Pass,
-    k: &Consts,
-    x: &Cross,
-    i0: usize,
-    (f, t, v, w, wh, mh, touch): ChunkParts,
-) -> (Worst, Option<usize>) {
-    let (nf, ms) = (c.n_facets, c.mesh_slots);
-    let (mut worst, mut bad) = (Worst::NONE, None);
-    for r in 0..f.len() {
-        let i = i0 + r;
-        let (fx, tx) = cross_terms(x.cross, &x.cin[x.cin0[i] as usize..x.cin0[i + 1] as usize]);
-        f[r] = fx + f[r];
-        t[r] = tx + t[r];
-        let body = (&mut v[r], &mut w[r], &mut f[r], &mut t[r]);
-        let rows = (&mut wh[r * nf..(r + 1) * nf], &mut mh[r * ms..(r + 1) * ms]);
-        if finish::<T, R>(c, k, i, body, rows, &mut touch[r], &mut worst) && bad.is_none() {
-            bad = Some(i);
-        }
-    }
-    (worst, bad)
-}
-
-/// The cross buffer with the entries aimed at each particle (`cin[cin0[j]..cin0[j + 1]]`).
-struct Cross<'a> {
-    cross: &'a [SlotForce],
-    cin0: &'a [u32],
-    cin: &'a [u32],
-}
-
-/// A pass-2 chunk's slices: forces, torques, velocities, angular velocities, wall and
-/// mesh history, wall-touch flags.
-type ChunkParts<'a> = (
-    &'a mut [Vec3],
-    &'a mut [Vec3],
-    &'a mut [Vec3],
-    &'a mut [Vec3],
-    &'a mut [Vec3],
-    &'a mut [MeshSlot],
-    &'a mut [bool],
-);
 
 /// Walls and gravity onto particle i's complete pair sums, then (with `c.kick`) the second
 /// half kick. Returns whether the kicked state is not finite or too fast.
