@@ -18,7 +18,7 @@ use crate::deck::Diagnostic;
 use crate::scene::Scene;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
-use std::io::Write;
+use std::io::{Seek, Write};
 use std::path::Path;
 
 const MAGIC: &[u8; 14] = b"demdeck-ckpt\r\n";
@@ -62,21 +62,51 @@ pub fn deck_hash(scene: &Scene) -> u64 {
 
 /// Write `value` as the checkpoint of the scene with hash `deck` at `path`: to `path.tmp`,
 /// synced, then renamed over `path`, so a crash never leaves a partial checkpoint there.
+/// The payload streams to the file, hashed and counted on the way; its length and checksum
+/// go into the header last. (A payload buffer would double the memory a large scene
+/// needs while it saves: 480 B per sphere, 2.5x that with the buffer's growth.)
 pub fn write<T: Serialize>(path: &Path, deck: u64, value: &T) -> std::io::Result<()> {
-    let payload = rmp_serde::to_vec_named(value).map_err(std::io::Error::other)?;
     let mut tmp_name = path.as_os_str().to_owned();
     tmp_name.push(".tmp");
     let tmp = Path::new(&tmp_name);
-    let mut f = std::fs::File::create(tmp)?;
+    let mut f = std::io::BufWriter::new(std::fs::File::create(tmp)?);
     f.write_all(MAGIC)?;
     f.write_all(&FORMAT_VERSION.to_le_bytes())?;
     f.write_all(&deck.to_le_bytes())?;
-    f.write_all(&(payload.len() as u64).to_le_bytes())?;
-    f.write_all(&Fnv::new().bytes(&payload).0.to_le_bytes())?;
-    f.write_all(&payload)?;
+    f.write_all(&[0; 16])?;
+    let mut w = Hashing {
+        inner: f,
+        fnv: Fnv::new(),
+        len: 0,
+    };
+    rmp_serde::encode::write_named(&mut w, value).map_err(std::io::Error::other)?;
+    let Hashing { inner, fnv, len } = w;
+    let mut f = inner.into_inner().map_err(|e| e.into_error())?;
+    f.seek(std::io::SeekFrom::Start((HEADER - 16) as u64))?;
+    f.write_all(&len.to_le_bytes())?;
+    f.write_all(&fnv.0.to_le_bytes())?;
     f.sync_all()?;
     drop(f);
     std::fs::rename(tmp, path)
+}
+
+/// A writer that hashes and counts what passes through it.
+struct Hashing<W> {
+    inner: W,
+    fnv: Fnv,
+    len: u64,
+}
+
+impl<W: Write> Write for Hashing<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.fnv = self.fnv.bytes(&buf[..n]);
+        self.len += n as u64;
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
 }
 
 /// Read the checkpoint at `path` written by the scene with hash `deck`. Every way it can
