@@ -18,7 +18,7 @@ use crate::deck::Diagnostic;
 use crate::scene::Scene;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
-use std::io::{Seek, Write};
+use std::io::{BufRead, Read, Seek, Write};
 use std::path::Path;
 
 const MAGIC: &[u8; 14] = b"demdeck-ckpt\r\n";
@@ -111,11 +111,20 @@ impl<W: Write> Write for Hashing<W> {
 
 /// Read the checkpoint at `path` written by the scene with hash `deck`. Every way it can
 /// be wrong is an error that says what is wrong, never a panic.
+///
+/// The payload is read twice from the file, to check its checksum and then to decode it,
+/// rather than held whole in memory next to the state decoded from it.
 pub fn read<T: DeserializeOwned>(path: &Path, deck: u64) -> Result<T, Diagnostic> {
     let name = path.display();
-    let data = std::fs::read(path)
-        .map_err(|e| Diagnostic::error(format!("cannot read checkpoint `{name}`: {e}")))?;
-    let truncated = |got: usize, want: u64| {
+    let io = |e: std::io::Error| Diagnostic::error(format!("cannot read checkpoint `{name}`: {e}"));
+    let mut file = std::fs::File::open(path).map_err(io)?;
+    let size = file.metadata().map_err(io)?.len();
+    let mut data = Vec::with_capacity(HEADER);
+    (&mut file)
+        .take(HEADER as u64)
+        .read_to_end(&mut data)
+        .map_err(io)?;
+    let truncated = |got: u64, want: u64| {
         Diagnostic::error(format!(
             "checkpoint `{name}` is truncated: {got} of {want} bytes"
         ))
@@ -123,7 +132,7 @@ pub fn read<T: DeserializeOwned>(path: &Path, deck: u64) -> Result<T, Diagnostic
     };
     if data.len() < MAGIC.len() {
         return Err(if MAGIC.starts_with(&data) {
-            truncated(data.len(), HEADER as u64)
+            truncated(size, HEADER as u64)
         } else {
             not_a_checkpoint(path)
         });
@@ -132,7 +141,7 @@ pub fn read<T: DeserializeOwned>(path: &Path, deck: u64) -> Result<T, Diagnostic
         return Err(not_a_checkpoint(path));
     }
     if data.len() < HEADER {
-        return Err(truncated(data.len(), HEADER as u64));
+        return Err(truncated(size, HEADER as u64));
     }
     let word = |at: usize, n: usize| {
         let mut b = [0u8; 8];
@@ -155,25 +164,36 @@ pub fn read<T: DeserializeOwned>(path: &Path, deck: u64) -> Result<T, Diagnostic
         ));
     }
     let len = word(MAGIC.len() + 12, 8);
-    let payload = &data[HEADER..];
-    if (payload.len() as u64) < len {
-        return Err(truncated(data.len(), len.saturating_add(HEADER as u64)));
+    let payload = size.saturating_sub(HEADER as u64);
+    if payload < len {
+        return Err(truncated(size, len.saturating_add(HEADER as u64)));
     }
     let corrupt = |why: String| {
         Diagnostic::error(format!("checkpoint `{name}` is corrupt: {why}"))
             .help("use an intact copy, or run the deck from the start")
     };
-    if payload.len() as u64 > len {
-        return Err(corrupt(format!(
-            "{} bytes after its end",
-            payload.len() as u64 - len
-        )));
+    if payload > len {
+        return Err(corrupt(format!("{} bytes after its end", payload - len)));
     }
-    if Fnv::new().bytes(payload).0 != word(MAGIC.len() + 20, 8) {
+    let mut fnv = Fnv::new();
+    let mut rd = std::io::BufReader::with_capacity(1 << 16, &mut file);
+    loop {
+        let chunk = rd.fill_buf().map_err(io)?;
+        if chunk.is_empty() {
+            break;
+        }
+        let n = chunk.len();
+        fnv = fnv.bytes(chunk);
+        rd.consume(n);
+    }
+    if fnv.0 != word(MAGIC.len() + 20, 8) {
         return Err(corrupt("checksum mismatch".into()));
     }
+    drop(rd);
+    file.seek(std::io::SeekFrom::Start(HEADER as u64))
+        .map_err(io)?;
     // Intact bytes that do not decode come from a demdeck whose saved structs differ.
-    rmp_serde::from_slice(payload).map_err(|e| {
+    rmp_serde::from_read(std::io::BufReader::new(file)).map_err(|e| {
         Diagnostic::error(format!("checkpoint `{name}` cannot be decoded: {e}"))
             .help("it was written by another build of demdeck (bump FORMAT_VERSION when a saved struct changes); continue it with that build, or run the deck from the start")
     })
@@ -205,7 +225,13 @@ mod tests {
         assert_eq!(bits(&back), bits(&v));
         let msg = |r: Result<Vec<f64>, Diagnostic>| r.err().unwrap().message;
         assert!(msg(read(&p, 8)).contains("was written by a different deck"));
+        let wrong: Result<String, Diagnostic> = read(&p, 7);
+        assert!(wrong.err().unwrap().message.contains("cannot be decoded"));
         let mut data = std::fs::read(&p).unwrap();
+        let mut longer = data.clone();
+        longer.extend_from_slice(b"xyz");
+        std::fs::write(&p, &longer).unwrap();
+        assert!(msg(read(&p, 7)).ends_with("is corrupt: 3 bytes after its end"));
         let n = data.len();
         data[n - 1] ^= 1;
         std::fs::write(&p, &data).unwrap();
