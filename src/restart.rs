@@ -63,8 +63,8 @@ pub fn deck_hash(scene: &Scene) -> u64 {
 /// Write `value` as the checkpoint of the scene with hash `deck` at `path`: to `path.tmp`,
 /// synced, then renamed over `path`, so a crash never leaves a partial checkpoint there.
 /// The payload streams to the file, hashed and counted on the way; its length and checksum
-/// go into the header last. (A payload buffer would double the memory a large scene
-/// needs while it saves: 480 B per sphere, 2.5x that with the buffer's growth.)
+/// go into the header last. (Built in memory first, the payload took the save of 100,000
+/// settled spheres from a 98 MB to a 153 MB peak.)
 pub fn write<T: Serialize>(path: &Path, deck: u64, value: &T) -> std::io::Result<()> {
     let mut tmp_name = path.as_os_str().to_owned();
     tmp_name.push(".tmp");

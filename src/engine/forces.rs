@@ -199,12 +199,6 @@ fn row<const T: bool, const R: bool, const P: bool>(
     mut jside: impl FnMut(usize, usize, &PairForce),
 ) {
     let (xi, ti) = (k.x[i], k.template[i]);
-    // One template: one law for every pair, without looking up the partner's template.
-    let only = if c.plan.n_types == 1 {
-        c.plan.pair(ti, ti)
-    } else {
-        None
-    };
     let a = Side {
         v: v[i],
         w: w[i],
@@ -235,7 +229,7 @@ fn row<const T: bool, const R: bool, const P: bool>(
             let s = s as usize;
             let j = pj[s] as usize;
             // Lists hold only pairs with a law, so the lookup does not fail in practice.
-            let Some(p) = only.or_else(|| c.plan.pair(ti, k.template[j])) else {
+            let Some(p) = c.plan.pair(ti, k.template[j]) else {
                 continue;
             };
             let b = Side {
