@@ -314,7 +314,8 @@ fn pour(threads: usize) -> (Vec<Vec3>, Vec<Quat>) {
             e.state.len(),
             e.time()
         );
-        assert!(e.bodies.len() > 256 && contact_steps > 1000);
+        // Enough members for the body passes to split into several tasks (512 members each).
+        assert!(e.state.len() > 2 * 512 && contact_steps > 1000);
         (e.state.x.clone(), e.bodies.q.clone())
     })
 }

@@ -22,8 +22,8 @@ use crate::math::{Quat, Real, Vec3};
 use crate::scene::{Aabb, Scene, TemplateId};
 use rayon::prelude::*;
 
-/// Bodies per rayon task.
-const PAR_BODIES: usize = 256;
+/// Members per rayon task of the body passes (rounded to whole bodies).
+const PAR_MEMBERS: usize = 512;
 
 /// A template as a rigid body.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
@@ -66,8 +66,18 @@ pub struct Bodies {
     offset: Vec<Vec3>,
 }
 
-fn min_len(n: usize) -> usize {
-    super::min_len(n, PAR_BODIES).0
+/// `s`, a per-particle array, cut into the members of each task of `per` bodies
+/// (`first` as in [`Bodies`]).
+fn pieces<'a, T>(mut s: &'a mut [T], first: &[u32], per: usize) -> Vec<&'a mut [T]> {
+    let nb = first.len() - 1;
+    let mut out = Vec::with_capacity(nb.div_ceil(per));
+    for b in (0..nb).step_by(per) {
+        let len = (first[(b + per).min(nb)] - first[b]) as usize;
+        let (head, rest) = std::mem::take(&mut s).split_at_mut(len);
+        out.push(head);
+        s = rest;
+    }
+    out
 }
 
 /// w = R I^-1 R^T L.
@@ -221,9 +231,20 @@ impl Bodies {
         s.pos.len()
     }
 
+    /// Bodies per task of the body passes: all of them unless the scene is worth splitting,
+    /// judged by its member count (which sets the work), in tasks of whole bodies.
+    fn per_task(&self) -> usize {
+        let (nb, nm) = (self.len(), self.body_of.len());
+        match super::min_len(nm, PAR_MEMBERS) {
+            (_, true) => (PAR_MEMBERS * nb / nm).max(1),
+            _ => nb.max(1),
+        }
+    }
+
     /// First half step: v += dt/2 F/M, x += dt v, L += dt/2 T, free rotation for dt; then
-    /// the members follow. Returns the largest squared member displacement since the last
-    /// neighbour build and the number of bodies whose centre left `removal`.
+    /// the members follow, each body's right after it. Returns the largest squared member
+    /// displacement since the last neighbour build (minimum image: members are placed
+    /// afresh, not moved) and the number of bodies whose centre left `removal`.
     pub(crate) fn initial(
         &mut self,
         st: &mut State,
@@ -233,66 +254,75 @@ impl Bodies {
         dt: Real,
     ) -> (Real, usize) {
         let h = 0.5 * dt;
-        let shapes = &self.shapes;
-        let (template, f, torque) = (&self.template, &self.f, &self.torque);
-        let out = (
-            self.x.par_iter_mut(),
-            self.v.par_iter_mut(),
-            self.q.par_iter_mut(),
-            self.l.par_iter_mut(),
-            self.w.par_iter_mut(),
-        )
-            .into_par_iter()
-            .enumerate()
-            .with_min_len(min_len(template.len()))
-            .map(|(b, (x, v, q, l, w))| {
-                let s = &shapes[template[b] as usize];
-                *v += f[b] * (h / s.body_mass);
-                *x += *v * dt;
-                *l += torque[b] * h;
-                free_rotation(q, l, &s.inv_moments, dt);
-                *w = omega(q, &s.inv_moments, l);
-                if per.any {
-                    per.wrap(x);
-                }
-                (0..3).any(|a| x[a] < removal.lo[a] || x[a] > removal.hi[a]) as usize
-            })
-            .sum();
-        let disp2 = self.follow(st, x_build, per);
-        (disp2, out)
-    }
-
-    /// Member positions and velocities from their bodies; the largest squared displacement
-    /// since `x_build` (minimum image: members are placed afresh, not moved).
-    fn follow(&mut self, st: &mut State, x_build: &[Vec3], per: &Periodic) -> Real {
-        let (shapes, template) = (&self.shapes, &self.template);
-        let (body_of, member) = (&self.body_of, &self.member);
-        let (bx, bv, bq, bw) = (&self.x, &self.v, &self.q, &self.w);
-        let State { x, v, w, .. } = st;
+        let n = self.per_task();
+        let Bodies {
+            shapes,
+            template,
+            x,
+            v,
+            q,
+            l,
+            w,
+            f,
+            torque,
+            first,
+            member,
+            offset,
+            ..
+        } = self;
+        let (first, member) = (&*first, &*member);
+        let State {
+            x: mx,
+            v: mv,
+            w: mw,
+            ..
+        } = st;
         (
-            x.par_iter_mut(),
-            v.par_iter_mut(),
-            w.par_iter_mut(),
-            self.offset.par_iter_mut(),
+            (
+                x.par_chunks_mut(n),
+                v.par_chunks_mut(n),
+                q.par_chunks_mut(n),
+            ),
+            (l.par_chunks_mut(n), w.par_chunks_mut(n)),
+            (pieces(mx, first, n), pieces(mv, first, n)),
+            (pieces(mw, first, n), pieces(offset, first, n)),
         )
             .into_par_iter()
             .enumerate()
-            .with_min_len(min_len(body_of.len()))
-            .map(|(i, (x, v, w, off))| {
-                let b = body_of[i] as usize;
-                *off = bq[b] * shapes[template[b] as usize].pos[member[i] as usize];
-                *x = bx[b] + *off;
-                *v = bv[b] + bw[b].cross(off);
-                *w = bw[b];
-                let d = if per.any {
-                    per.wrap(x);
-                    per.image(*x - x_build[i])
-                } else {
-                    *x - x_build[i]
-                };
-                d.norm_squared()
+            .map(|(k, ((x, v, q), (l, w), (mx, mv), (mw, off)))| {
+                let (b0, m0) = (k * n, first[k * n] as usize);
+                let (mut disp2, mut out): (Real, usize) = (0.0, 0);
+                for j in 0..x.len() {
+                    let b = b0 + j;
+                    let s = &shapes[template[b] as usize];
+                    v[j] += f[b] * (h / s.body_mass);
+                    x[j] += v[j] * dt;
+                    l[j] += torque[b] * h;
+                    free_rotation(&mut q[j], &l[j], &s.inv_moments, dt);
+                    w[j] = omega(&q[j], &s.inv_moments, &l[j]);
+                    if per.any {
+                        per.wrap(&mut x[j]);
+                    }
+                    let c = x[j];
+                    out += (0..3).any(|a| c[a] < removal.lo[a] || c[a] > removal.hi[a]) as usize;
+                    for i in first[b] as usize..first[b + 1] as usize {
+                        let r = i - m0;
+                        off[r] = q[j] * s.pos[member[i] as usize];
+                        mx[r] = x[j] + off[r];
+                        mv[r] = v[j] + w[j].cross(&off[r]);
+                        mw[r] = w[j];
+                        let d = if per.any {
+                            per.wrap(&mut mx[r]);
+                            per.image(mx[r] - x_build[i])
+                        } else {
+                            mx[r] - x_build[i]
+                        };
+                        disp2 = disp2.max(d.norm_squared());
+                    }
+                }
+                (disp2, out)
             })
-            .reduce(|| 0.0, Real::max)
+            .reduce(|| (0.0, 0), |a, b| (a.0.max(b.0), a.1 + b.1))
     }
 
     /// Sum the member forces and torques onto the bodies, members in order (deterministic,
@@ -300,25 +330,26 @@ impl Bodies {
     /// removed because the body's weight acts at the centre of mass, which the
     /// volume-weighted member centres need not share.
     pub(crate) fn reduce(&mut self, st: &State, g: Vec3) {
+        let n = self.per_task();
         let (first, off) = (&self.first, &self.offset);
-        (self.f.par_iter_mut(), self.torque.par_iter_mut())
+        (self.f.par_chunks_mut(n), self.torque.par_chunks_mut(n))
             .into_par_iter()
             .enumerate()
-            .with_min_len(min_len(first.len() - 1))
-            .for_each(|(b, (f, t))| {
-                let (mut fs, mut ts) = (Vec3::zeros(), Vec3::zeros());
-                let members = first[b] as usize..first[b + 1] as usize;
-                let (f_m, t_m) = (&st.f[members.clone()], &st.torque[members.clone()]);
-                for ((f, t), (o, m)) in f_m
-                    .iter()
-                    .zip(t_m)
-                    .zip(off[members.clone()].iter().zip(&st.mass[members]))
-                {
-                    fs += f;
-                    ts += o.cross(&(f - *m * g)) + t;
+            .for_each(|(k, (fb, tb))| {
+                for j in 0..fb.len() {
+                    let b = k * n + j;
+                    let (mut fs, mut ts) = (Vec3::zeros(), Vec3::zeros());
+                    let m = first[b] as usize..first[b + 1] as usize;
+                    let (f_m, t_m) = (&st.f[m.clone()], &st.torque[m.clone()]);
+                    for ((f, t), (o, mass)) in
+                        (f_m.iter().zip(t_m)).zip(off[m.clone()].iter().zip(&st.mass[m]))
+                    {
+                        fs += f;
+                        ts += o.cross(&(f - *mass * g)) + t;
+                    }
+                    fb[j] = fs;
+                    tb[j] = ts;
                 }
-                *f = fs;
-                *t = ts;
             });
     }
 
@@ -326,41 +357,64 @@ impl Bodies {
     /// member whose position or velocity is not finite or whose speed exceeds `max_speed`.
     pub(crate) fn final_(&mut self, st: &mut State, dt: Real, max_speed: Real) -> Option<usize> {
         let h = 0.5 * dt;
-        let shapes = &self.shapes;
-        let (template, f, torque, q) = (&self.template, &self.f, &self.torque, &self.q);
+        let limit2 = max_speed * max_speed;
+        let n = self.per_task();
+        let Bodies {
+            shapes,
+            template,
+            v,
+            q,
+            l,
+            w,
+            f,
+            torque,
+            first,
+            offset,
+            ..
+        } = self;
+        let (first, q) = (&*first, &*q);
+        let State {
+            x: mx,
+            v: mv,
+            w: mw,
+            ..
+        } = st;
+        let mx = &*mx;
         (
-            self.v.par_iter_mut(),
-            self.l.par_iter_mut(),
-            self.w.par_iter_mut(),
+            (
+                v.par_chunks_mut(n),
+                l.par_chunks_mut(n),
+                w.par_chunks_mut(n),
+            ),
+            (pieces(mv, first, n), pieces(mw, first, n)),
         )
             .into_par_iter()
             .enumerate()
-            .with_min_len(min_len(template.len()))
-            .for_each(|(b, (v, l, w))| {
-                let s = &shapes[template[b] as usize];
-                *v += f[b] * (h / s.body_mass);
-                *l += torque[b] * h;
-                *w = omega(&q[b], &s.inv_moments, l);
-            });
-        let (body_of, off, bv, bw) = (&self.body_of, &self.offset, &self.v, &self.w);
-        let limit2 = max_speed * max_speed;
-        let State { x, v, w, .. } = st;
-        let x = &*x;
-        (v.par_iter_mut(), w.par_iter_mut())
-            .into_par_iter()
-            .enumerate()
-            .with_min_len(min_len(body_of.len()))
-            .filter_map(|(i, (v, w))| {
-                let b = body_of[i] as usize;
-                *v = bv[b] + bw[b].cross(&off[i]);
-                *w = bw[b];
-                // `<=` is false for NaN, so a NaN velocity fails too.
-                let ok = x[i].iter().all(|c| c.is_finite())
-                    && v.norm_squared() <= limit2
-                    && w.norm_squared().is_finite();
-                (!ok).then_some(i)
+            .map(|(k, ((v, l, w), (mv, mw)))| {
+                let (b0, m0) = (k * n, first[k * n] as usize);
+                let mut bad = None;
+                for j in 0..v.len() {
+                    let b = b0 + j;
+                    let s = &shapes[template[b] as usize];
+                    v[j] += f[b] * (h / s.body_mass);
+                    l[j] += torque[b] * h;
+                    w[j] = omega(&q[b], &s.inv_moments, &l[j]);
+                    for i in first[b] as usize..first[b + 1] as usize {
+                        let r = i - m0;
+                        mv[r] = v[j] + w[j].cross(&offset[i]);
+                        mw[r] = w[j];
+                        // `<=` is false for NaN, so a NaN velocity fails too.
+                        let ok = mx[i].iter().all(|c| c.is_finite())
+                            && mv[r].norm_squared() <= limit2
+                            && mw[r].norm_squared().is_finite();
+                        if !ok && bad.is_none() {
+                            bad = Some(i);
+                        }
+                    }
+                }
+                bad
             })
-            .min()
+            .reduce(|| None, |a, b| a.into_iter().chain(b).min())
     }
 
     /// Particle keep-mask that removes the whole body of every body whose centre of mass
