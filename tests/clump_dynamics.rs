@@ -303,10 +303,26 @@ fn pour(threads: usize) -> (Vec<Vec3>, Vec<Quat>) {
     pool.install(|| {
         let mut e = Engine::new(&scene, &plan);
         e.insert(0).unwrap();
+        let x0: std::collections::HashMap<u64, Vec3> =
+            (e.state.id.iter().copied()).zip(e.state.x.iter().copied()).collect();
         let mut contact_steps = 0;
         for _ in 0..10000 {
             e.step().unwrap();
             contact_steps += e.contact_count();
+        }
+        // From 1,024 members the bodies are re-sorted into cell order at neighbour builds:
+        // every body keeps its own members, consecutive and in order, at the distances
+        // they had when inserted.
+        let ids = &e.state.id;
+        assert!(e.bodies.id.windows(2).any(|w| w[0] > w[1]), "bodies were not reordered");
+        for b in 0..e.bodies.len() {
+            let m = e.bodies.first[b] as usize..e.bodies.first[b + 1] as usize;
+            for i in m.start..m.end - 1 {
+                assert_eq!(ids[i + 1], ids[i] + 1, "members of body {b} out of order");
+                let now = (e.state.x[i + 1] - e.state.x[i]).norm();
+                let then = (x0[&ids[i + 1]] - x0[&ids[i]]).norm();
+                assert!((now - then).abs() < 1e-12, "body {b}: {now} m apart, was {then}");
+            }
         }
         println!(
             "{threads} thread(s): {} bodies, {} members, {contact_steps} contact-steps until t = {:.4} s",

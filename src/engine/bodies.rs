@@ -17,7 +17,7 @@
 //! the intermediate-axis instability.
 
 use super::periodic::Periodic;
-use super::state::{State, compact};
+use super::state::{State, compact, permute};
 use crate::math::{Quat, Real, Vec3};
 use crate::scene::{Aabb, Scene, TemplateId};
 use rayon::prelude::*;
@@ -428,6 +428,40 @@ impl Bodies {
             .collect()
     }
 
+    /// Put the bodies into `order` (`order[new]` = old body); returns the particle order
+    /// that goes with it (each body's members consecutive, in member order) for the
+    /// per-particle arrays.
+    pub(crate) fn permute(&mut self, order: &[u32]) -> Vec<u32> {
+        let members: Vec<u32> = (order.iter())
+            .flat_map(|&b| self.first[b as usize]..self.first[b as usize + 1])
+            .collect();
+        permute(&mut self.id, order, 1);
+        permute(&mut self.template, order, 1);
+        permute(&mut self.x, order, 1);
+        permute(&mut self.v, order, 1);
+        permute(&mut self.q, order, 1);
+        permute(&mut self.l, order, 1);
+        permute(&mut self.w, order, 1);
+        permute(&mut self.f, order, 1);
+        permute(&mut self.torque, order, 1);
+        permute(&mut self.member, &members, 1);
+        permute(&mut self.offset, &members, 1);
+        self.index_members();
+        members
+    }
+
+    /// `body_of` and `first` from the bodies' templates (members consecutive, in body
+    /// order).
+    fn index_members(&mut self) {
+        self.body_of.clear();
+        self.first.truncate(1);
+        for b in 0..self.len() {
+            let n = self.members_of(self.template[b]);
+            self.body_of.extend(std::iter::repeat_n(b as u32, n));
+            self.first.push(self.body_of.len() as u32);
+        }
+    }
+
     /// Drop the bodies whose members `keep` (per particle, whole bodies) removes, after
     /// `State::retain` with the same mask.
     pub(crate) fn retain(&mut self, keep: &[bool]) {
@@ -444,13 +478,7 @@ impl Bodies {
         compact(&mut self.torque, &keep_body);
         compact(&mut self.member, keep);
         compact(&mut self.offset, keep);
-        self.body_of.clear();
-        self.first.truncate(1);
-        for b in 0..self.len() {
-            let n = self.members_of(self.template[b]);
-            self.body_of.extend(std::iter::repeat_n(b as u32, n));
-            self.first.push(self.body_of.len() as u32);
-        }
+        self.index_members();
     }
 
     /// Translational + rotational kinetic energy of the bodies, J.

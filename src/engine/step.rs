@@ -8,10 +8,11 @@ use crate::math::Real;
 use crate::scene::motion;
 use std::time::Instant;
 
-/// From this many particles, sphere scenes are kept in the grid's cell order (re-sorted at
-/// each neighbour build), which the zones of the force pass need (consecutive indices
-/// must be neighbours in space) and which keeps partners close in memory. Smaller scenes
-/// keep the insertion order (rows = insertion order).
+/// From this many particles, scenes are kept in the grid's cell order (re-sorted at each
+/// neighbour build), which the zones of the force pass need (consecutive indices must be
+/// neighbours in space) and which keeps partners close in memory; clump scenes order whole
+/// bodies by their centres. Smaller scenes keep the insertion order (rows = insertion
+/// order).
 pub const REORDER_FROM: usize = super::neighbor::ZONED_FROM;
 
 impl Engine<'_> {
@@ -114,7 +115,7 @@ impl Engine<'_> {
         let t = Instant::now();
         let reordered;
         let mut remap = remap;
-        if !self.plan.clumps && self.state.len() >= REORDER_FROM {
+        if self.state.len() >= REORDER_FROM {
             reordered = self.reorder(remap);
             remap = Some(&reordered);
         }
@@ -136,13 +137,21 @@ impl Engine<'_> {
     }
 
     /// Put the particles into the order of the neighbour grid's cells, so that partners
-    /// sit close in memory; returns `remap` composed with the permutation. Deterministic
-    /// (a counting sort), so thread counts still agree.
+    /// sit close in memory (clump scenes: the bodies by the cells of their centres, each
+    /// body's members staying together); returns `remap` composed with the permutation.
+    /// Deterministic (a counting sort), so thread counts still agree.
     fn reorder(&mut self, remap: Option<&[u32]>) -> Vec<u32> {
-        let s = &self.state;
-        let order = self
-            .nl
-            .cell_order(&s.x, &s.radius, self.scene.skin, &self.per);
+        let (s, skin) = (&self.state, self.scene.skin);
+        let order = if self.plan.clumps {
+            // The members' radii only size the cells, which need not fit a body to order
+            // bodies.
+            let bodies = self
+                .nl
+                .cell_order(&self.bodies.x, &s.radius, skin, &self.per);
+            self.bodies.permute(&bodies)
+        } else {
+            self.nl.cell_order(&s.x, &s.radius, skin, &self.per)
+        };
         self.state.permute(&order);
         permute(&mut self.x_build, &order, 1);
         permute(&mut self.wall_hist, &order, self.n_facets);
