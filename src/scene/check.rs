@@ -465,7 +465,8 @@ fn force_pass(spheres: usize, clumps: bool) -> String {
         )
     } else {
         let order = if clumps {
-            "members in insertion order"
+            "bodies kept in grid-cell order of their centres, each body's members together \
+             (re-sorted at each neighbour build)"
         } else {
             "particles kept in grid-cell order (re-sorted at each neighbour build)"
         };
