@@ -278,9 +278,9 @@ impl NeighborList {
 
     /// The points `x` in the order of the grid's cells (`order[k]` = index into `x`; the
     /// largest of `r` sizes the cells, 2 r_max + skin), the axis with the most cells
-    /// varying slowest: zones of consecutive indices are then
-    /// slabs across the longest extent, the thickest for a given particle count, so the
-    /// fewest pairs cross between zones.
+    /// varying slowest: zones of consecutive indices are then slabs across the longest
+    /// extent, the thickest for a given particle count, so the fewest pairs cross between
+    /// zones.
     pub fn cell_order(&mut self, x: &[Vec3], r: &[Real], skin: Real, per: &Periodic) -> Vec<u32> {
         let grid = self.bin(x, r, skin, per);
         let mut axes = [0, 1, 2];
