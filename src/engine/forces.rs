@@ -12,8 +12,8 @@
 //! buffer; pass 2 per particle adds its cross terms (in slot order) and finishes it. The
 //! zones depend on the particle count only, so any thread count gives the same bits.
 
-use super::contact::{self, PairForce, Side};
 use super::integrate;
+use super::lanes::{self, Batch};
 use super::neighbor::NeighborList;
 use super::periodic::Periodic;
 use super::state::State;
@@ -115,11 +115,13 @@ pub struct Outcome {
     pub parallel: bool,
 }
 
-/// One zone of the parallel pass 1: particles `z0..z1` with their slices of the forces,
-/// torques, slot history and cross buffer.
+/// One zone's rows: particles `z0..z1` with their slices of the forces and torques (from
+/// particle `z0`), the slot history (from slot `s0`) and the cross buffer (from entry `e0`).
 struct ZoneTask<'a> {
     z0: usize,
     z1: usize,
+    s0: usize,
+    e0: usize,
     f: &'a mut [Vec3],
     t: &'a mut [Vec3],
     hist: &'a mut [Vec3],
@@ -175,99 +177,198 @@ pub fn run<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) -> 
     }
 }
 
-/// Slots `pj`/`hist` of row i of the half lists: the pairs (i, j > i) that touch. Adds
-/// i's own terms to `own` (force, torque sums, continued in slot order across calls);
-/// `jside(slot within pj, j, force)` takes each touching pair's force.
-///
-/// In chunks of [`SCREEN`] slots, two phases: a screen on positions, branch-free, keeps the
-/// touching slots and clears the others' history (a settled bed's list has about as many
-/// touching as non-touching slots, in no predictable pattern, so a branch per slot
-/// mispredicts often); then the law runs over the kept slots in slot order, the sums those
-/// of one loop over the slots.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn row<const T: bool, const R: bool, const P: bool>(
-    c: &Pass,
-    k: &Consts,
-    (v, w): (&[Vec3], &[Vec3]),
-    i: usize,
-    pj: &[u32],
-    hist: &mut [Vec3],
-    worst: &mut Worst,
-    own: &mut (Vec3, Vec3),
-    kept: &mut Kept,
-    mut jside: impl FnMut(usize, usize, &PairForce),
-) {
-    let (xi, ti) = (k.x[i], k.template[i]);
-    let a = Side {
-        v: v[i],
-        w: w[i],
-        r: k.radius[i],
-        inv_inertia: k.inv_inertia[i],
-    };
-    // Chunks by hand: `chunks().zip().enumerate()` costs more to set up than a short row's
-    // whole screen.
-    let mut c0 = 0;
-    while c0 < pj.len() {
-        let c1 = pj.len().min(c0 + SCREEN);
-        let (pj, hist) = (&pj[c0..c1], &mut hist[c0..c1]);
-        let mut n = 0;
-        for (s, (&j, h)) in pj.iter().zip(hist.iter_mut()).enumerate() {
-            let j = j as usize;
-            let d = separation::<P>(c, xi, k.x[j]);
-            let dist2 = d.norm_squared();
-            let rs = a.r + k.radius[j];
-            let touch = touch_mask(dist2, rs * rs);
-            // n <= s < SCREEN: the mask only tells the compiler so (no bounds check).
-            kept[n & (SCREEN - 1)] = (s as u8, d, dist2);
-            n += (touch & 1) as usize;
-            if T {
-                *h = h.map(|a| Real::from_bits(a.to_bits() & touch));
-            }
-        }
-        for &(s, d, dist2) in &kept[..n] {
-            let s = s as usize;
-            let j = pj[s] as usize;
-            // Lists hold only pairs with a law, so the lookup does not fail in practice.
-            let Some(p) = c.plan.pair(ti, k.template[j]) else {
-                continue;
-            };
-            let b = Side {
-                v: v[j],
-                w: w[j],
-                r: k.radius[j],
-                inv_inertia: k.inv_inertia[j],
-            };
-            let (delta, pf) = contact::pair_force::<T, R>(
-                p,
-                d,
-                dist2,
-                &a,
-                &b,
-                &mut hist[s],
-                c.hist_dt,
-                c.plan.dt,
-            );
-            own.0 += pf.f;
-            own.1 += pf.ti;
-            jside(c0 + s, j, &pf);
-            // Radii are finite: a plain compare, not `min`'s NaN handling.
-            worst.add(delta, 2.0 * if a.r < b.r { a.r } else { b.r }, i);
-        }
-        c0 = c1;
-    }
-}
-
-/// Slots screened at a time in [`row`] (a row of a settled bed holds about four).
+/// Slots screened at a time (a row of a settled bed holds about four).
 const SCREEN: usize = 32;
 
-/// The touching slots of a screened chunk: the slot in the chunk, the separation x_i - x_j
-/// and its square. One buffer per pass, reused by every row (a fresh one per row would be
-/// cleared per row).
-type Kept = [(u8, Vec3, Real); SCREEN];
+/// Set in [`Batch::dst`] when a lane's j-side goes to the cross buffer.
+const BEYOND: u32 = 1 << 31;
 
-fn kept_buffer() -> Kept {
-    [(0, Vec3::zeros(), 0.0); SCREEN]
+/// The half lists as a pass reads them.
+#[derive(Clone, Copy)]
+struct Lists<'a> {
+    start: &'a [u32],
+    split: &'a [u32],
+    pj: &'a [u32],
+    cross0: &'a [u32],
+}
+
+/// Where a zone's rows stand: rows below `next` are screened (and row `next` up to its
+/// slot `c0`), rows below `done` are complete; `own` is the running own sum (force, torque)
+/// of row `done`.
+struct Cursor {
+    next: usize,
+    c0: usize,
+    done: usize,
+    own: (Vec3, Vec3),
+}
+
+impl Cursor {
+    fn new(i0: usize) -> Cursor {
+        Cursor {
+            next: i0,
+            c0: 0,
+            done: i0,
+            own: (Vec3::zeros(), Vec3::zeros()),
+        }
+    }
+
+    /// Screen the zone's rows from `next` on into the batch, until it could not take
+    /// another chunk or the zone ends.
+    ///
+    /// A chunk of [`SCREEN`] slots goes in two phases: a screen on positions, branch-free,
+    /// keeps the touching slots and clears the others' history (a settled bed's list has
+    /// about as many touching as non-touching slots, in no predictable pattern, so a
+    /// branch per slot mispredicts often); then the kept slots' inputs go into the batch.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn fill<const T: bool, const P: bool>(
+        &mut self,
+        c: &Pass,
+        k: &Consts,
+        (v, w): (&[Vec3], &[Vec3]),
+        l: &Lists,
+        z: &mut ZoneTask,
+        b: &mut Batch,
+    ) {
+        while self.next < z.z1 {
+            let i = self.next;
+            let (a0, sp, a1) = (
+                l.start[i] as usize,
+                l.split[i] as usize,
+                l.start[i + 1] as usize,
+            );
+            let e = l.cross0[i] as usize - z.e0;
+            if self.c0 == 0 && sp < a1 {
+                // Non-touching slots of later zones give nothing.
+                z.cross[e..e + (a1 - sp)].fill(SlotForce::default());
+            }
+            let (xi, ti, ri, vi, wi, inv_i) = (
+                k.x[i],
+                k.template[i],
+                k.radius[i],
+                v[i],
+                w[i],
+                k.inv_inertia[i],
+            );
+            while a0 + self.c0 < a1 {
+                let s0 = a0 + self.c0;
+                let s1 = a1.min(s0 + SCREEN);
+                if b.n + (s1 - s0) > lanes::CAP {
+                    return;
+                }
+                let (pj, hist) = (&l.pj[s0..s1], &mut z.hist[s0 - z.s0..s1 - z.s0]);
+                // Lanes b.n.. take the chunk's touching slots: b.n + n <= b.n + s < CAP, so
+                // masking a lane with CAP - 1 changes nothing but drops the bounds checks.
+                let (q0, mut n) = (b.n, 0);
+                for (s, (&j, h)) in pj.iter().zip(hist.iter_mut()).enumerate() {
+                    let j = j as usize;
+                    let d = separation::<P>(c, xi, k.x[j]);
+                    let dist2 = d.norm_squared();
+                    let rs = ri + k.radius[j];
+                    let touch = touch_mask(dist2, rs * rs);
+                    let q = (q0 + n) & (lanes::CAP - 1);
+                    for a in 0..3 {
+                        lanes::set(&mut b.d[a], q, d[a]);
+                    }
+                    lanes::set(&mut b.dist2, q, dist2);
+                    b.slot[q] = s as u32;
+                    n += (touch & 1) as usize;
+                    if T {
+                        *h = h.map(|a| Real::from_bits(a.to_bits() & touch));
+                    }
+                }
+                for q in q0..q0 + n {
+                    let q = q & (lanes::CAP - 1);
+                    let s = b.slot[q] as usize;
+                    let j = pj[s] as usize;
+                    for a in 0..3 {
+                        lanes::set(&mut b.dv[a], q, vi[a] - v[j][a]);
+                        lanes::set(&mut b.wi[a], q, wi[a]);
+                        lanes::set(&mut b.wj[a], q, w[j][a]);
+                        lanes::set(&mut b.hist[a], q, hist[s][a]);
+                    }
+                    lanes::set(&mut b.ri, q, ri);
+                    lanes::set(&mut b.rj, q, k.radius[j]);
+                    lanes::set(&mut b.inv_i, q, inv_i + k.inv_inertia[j]);
+                    if b.uniform.is_none() {
+                        // Lists hold only pairs with a law; a pair without one would get
+                        // zero constants, so no force.
+                        let p = c.plan.pair(ti, k.template[j]).copied().unwrap_or_default();
+                        b.set_pair(q, &p);
+                    }
+                    let slot = s0 + s;
+                    b.row[q] = i as u32;
+                    b.slot[q] = (slot - z.s0) as u32;
+                    b.dst[q] = if slot < sp {
+                        (j - z.z0) as u32
+                    } else {
+                        (e + slot - sp) as u32 | BEYOND
+                    };
+                }
+                b.n += n;
+                self.c0 = s1 - a0;
+            }
+            self.next += 1;
+            self.c0 = 0;
+        }
+    }
+
+    /// Run the law over the batch and apply it in lane order (rows ascending, slots
+    /// ascending within a row): i's own sums, the j-side terms into the zone's forces or
+    /// the cross buffer, the history. Returns the rows completed, their own sums added.
+    #[inline(always)]
+    fn apply<const T: bool, const R: bool>(
+        &mut self,
+        c: &Pass,
+        z: &mut ZoneTask,
+        b: &mut Batch,
+        worst: &mut Worst,
+    ) -> std::ops::Range<usize> {
+        lanes::law::<T, R>(b, c.hist_dt, c.plan.dt);
+        let first = self.done;
+        let lane3 = |col: &lanes::Col3, q| {
+            Vec3::new(
+                lanes::get(&col[0], q),
+                lanes::get(&col[1], q),
+                lanes::get(&col[2], q),
+            )
+        };
+        for q in 0..b.n.min(lanes::CAP) {
+            let i = b.row[q] as usize;
+            while self.done < i {
+                self.complete(z);
+            }
+            let (f, ti, tj) = (lane3(&b.f, q), lane3(&b.ti, q), lane3(&b.tj, q));
+            self.own.0 += f;
+            self.own.1 += ti;
+            let dst = b.dst[q];
+            if dst & BEYOND == 0 {
+                z.f[dst as usize] -= f;
+                z.t[dst as usize] += tj;
+            } else {
+                z.cross[(dst & !BEYOND) as usize] = SlotForce { f, t: tj };
+            }
+            if T {
+                z.hist[b.slot[q] as usize] = lane3(&b.hist, q);
+            }
+            worst.add(lanes::get(&b.delta, q), lanes::get(&b.diam, q), i);
+        }
+        b.n = 0;
+        while self.done < self.next {
+            self.complete(z);
+        }
+        first..self.done
+    }
+
+    /// Row `done` is complete: its own sums go to its force and torque.
+    #[inline(always)]
+    fn complete(&mut self, z: &mut ZoneTask) {
+        let r = self.done - z.z0;
+        z.f[r] += self.own.0;
+        z.t[r] += self.own.1;
+        self.own = (Vec3::zeros(), Vec3::zeros());
+        self.done += 1;
+    }
 }
 
 /// All bits set if `dist2 < rs2`, else none, from the sign of the difference (exact: it
@@ -286,105 +387,53 @@ fn separation<const P: bool>(c: &Pass, xi: Vec3, xj: Vec3) -> Vec3 {
     if P { c.per.image(d) } else { d }
 }
 
-/// Row i's pairs: the j-side terms of partners in its zone scatter into `f`/`t` (slices
-/// starting at particle `base`), those of partners in later zones go to `out` (row i's
-/// cross entries); i's own sums are added last, to f[i].
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn pairs_of<const T: bool, const R: bool, const P: bool>(
-    c: &Pass,
-    k: &Consts,
-    vw: (&[Vec3], &[Vec3]),
-    i: usize,
-    base: usize,
-    (inside, beyond): (&[u32], &[u32]),
-    hist: &mut [Vec3],
-    (f, t): (&mut [Vec3], &mut [Vec3]),
-    out: &mut [SlotForce],
-    worst: &mut Worst,
-    kept: &mut Kept,
-) {
-    let mut own = (Vec3::zeros(), Vec3::zeros());
-    let (hi, hb) = hist.split_at_mut(inside.len());
-    row::<T, R, P>(
-        c,
-        k,
-        vw,
-        i,
-        inside,
-        hi,
-        worst,
-        &mut own,
-        kept,
-        |_, j, pf| {
-            f[j - base] -= pf.f;
-            t[j - base] += pf.tj;
-        },
-    );
-    // Most rows reach no later zone.
-    if !beyond.is_empty() {
-        out.fill(SlotForce::default());
-        row::<T, R, P>(
-            c,
-            k,
-            vw,
-            i,
-            beyond,
-            hb,
-            worst,
-            &mut own,
-            kept,
-            |s, _, pf| {
-                out[s] = SlotForce { f: pf.f, t: pf.tj };
-            },
-        );
-    }
-    f[i - base] += own.0;
-    t[i - base] += own.1;
-}
-
-/// All zones in order, each particle finished right after its row: when row i is reached,
-/// the rows of its zone below it have scattered into f[i] and the earlier zones have
-/// written its cross terms, so f[i] is complete. The sums are those of [`parallel`].
+/// All zones in order as one, each particle finished once its row is: when row i is
+/// complete, the rows below it have scattered into f[i] and written its cross terms, so
+/// f[i] is complete. The sums are those of [`parallel`].
 fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) -> Outcome {
     let nl = &mut *a.nl;
     a.cross.resize(nl.cin.len(), SlotForce::default());
     let (k, [v, w, f, torque]) = split(a.state);
+    let lists = Lists {
+        start: &nl.start,
+        split: &nl.split,
+        pj: &nl.pj,
+        cross0: &nl.cross0,
+    };
+    let n = k.x.len();
+    let mut z = ZoneTask {
+        z0: 0,
+        z1: n,
+        s0: 0,
+        e0: 0,
+        f,
+        t: torque,
+        hist: &mut nl.hist,
+        cross: a.cross,
+    };
     let (nf, ms) = (c.n_facets, c.mesh_slots);
     let (mut pairs, mut walls, mut bad) = (Worst::NONE, Worst::NONE, None);
-    let mut kept = kept_buffer();
-    for i in 0..k.x.len() {
-        let (inside, beyond) = (
-            nl.start[i] as usize..nl.split[i] as usize,
-            nl.split[i] as usize..nl.start[i + 1] as usize,
-        );
-        let e = nl.cross0[i] as usize;
-        pairs_of::<T, R, P>(
-            c,
-            &k,
-            (v, w),
-            i,
-            0,
-            (&nl.pj[inside.clone()], &nl.pj[beyond.clone()]),
-            &mut nl.hist[inside.start..beyond.end],
-            (f, torque),
-            &mut a.cross[e..e + beyond.len()],
-            &mut pairs,
-            &mut kept,
-        );
-        let (fx, tx) = cross_terms(
-            a.cross,
-            &nl.cin[nl.cin0[i] as usize..nl.cin0[i + 1] as usize],
-        );
-        f[i] = fx + f[i];
-        torque[i] = tx + torque[i];
-        let rows = (
-            &mut a.wall_hist[i * nf..(i + 1) * nf],
-            &mut a.mesh_hist[i * ms..(i + 1) * ms],
-        );
-        let body = (&mut v[i], &mut w[i], &mut f[i], &mut torque[i]);
-        if finish::<T, R>(c, &k, i, body, rows, &mut a.wall_touch[i], &mut walls) && bad.is_none() {
-            bad = Some(i);
+    let mut batch = Batch::new(c.plan.uniform_pair);
+    let mut cur = Cursor::new(0);
+    while cur.done < n {
+        cur.fill::<T, P>(c, &k, (v, w), &lists, &mut z, &mut batch);
+        for i in cur.apply::<T, R>(c, &mut z, &mut batch, &mut pairs) {
+            let (fx, tx) = cross_terms(
+                z.cross,
+                &nl.cin[nl.cin0[i] as usize..nl.cin0[i + 1] as usize],
+            );
+            z.f[i] = fx + z.f[i];
+            z.t[i] = tx + z.t[i];
+            let rows = (
+                &mut a.wall_hist[i * nf..(i + 1) * nf],
+                &mut a.mesh_hist[i * ms..(i + 1) * ms],
+            );
+            let body = (&mut v[i], &mut w[i], &mut z.f[i], &mut z.t[i]);
+            if finish::<T, R>(c, &k, i, body, rows, &mut a.wall_touch[i], &mut walls)
+                && bad.is_none()
+            {
+                bad = Some(i);
+            }
         }
     }
     Outcome {
@@ -413,7 +462,12 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
     a.cross.resize(nl.cin.len(), SlotForce::default());
     let (k, [v, w, f, torque]) = split(a.state);
     // Pass 1: each zone with its own slices of the forces, the history and the buffer.
-    let (start, split, pj, cross0) = (&nl.start, &nl.split, &nl.pj, &nl.cross0);
+    let lists = Lists {
+        start: &nl.start,
+        split: &nl.split,
+        pj: &nl.pj,
+        cross0: &nl.cross0,
+    };
     let mut tasks = Vec::with_capacity(nl.zones.len() - 1);
     let (mut fr, mut tr, mut hr, mut cr) = (
         &mut f[..],
@@ -423,17 +477,20 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
     );
     for z in nl.zones.windows(2) {
         let (z0, z1) = (z[0] as usize, z[1] as usize);
+        let (s0, e0) = (lists.start[z0] as usize, lists.cross0[z0] as usize);
         let (fz, rest) = std::mem::take(&mut fr).split_at_mut(z1 - z0);
         fr = rest;
         let (tz, rest) = std::mem::take(&mut tr).split_at_mut(z1 - z0);
         tr = rest;
-        let (hz, rest) = std::mem::take(&mut hr).split_at_mut((start[z1] - start[z0]) as usize);
+        let (hz, rest) = std::mem::take(&mut hr).split_at_mut(lists.start[z1] as usize - s0);
         hr = rest;
-        let (cz, rest) = std::mem::take(&mut cr).split_at_mut((cross0[z1] - cross0[z0]) as usize);
+        let (cz, rest) = std::mem::take(&mut cr).split_at_mut(lists.cross0[z1] as usize - e0);
         cr = rest;
         tasks.push(ZoneTask {
             z0,
             z1,
+            s0,
+            e0,
             f: fz,
             t: tz,
             hist: hz,
@@ -441,28 +498,12 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
         });
     }
     let (vr, wr) = (&*v, &*w);
-    let zone = |z: ZoneTask| {
-        let (mut worst, mut kept) = (Worst::NONE, kept_buffer());
-        let (s0, e0) = (start[z.z0] as usize, cross0[z.z0] as usize);
-        for i in z.z0..z.z1 {
-            let (inside, beyond) = (
-                start[i] as usize..split[i] as usize,
-                split[i] as usize..start[i + 1] as usize,
-            );
-            let e = cross0[i] as usize - e0;
-            pairs_of::<T, R, P>(
-                c,
-                &k,
-                (vr, wr),
-                i,
-                z.z0,
-                (&pj[inside.clone()], &pj[beyond.clone()]),
-                &mut z.hist[inside.start - s0..beyond.end - s0],
-                (&mut *z.f, &mut *z.t),
-                &mut z.cross[e..e + beyond.len()],
-                &mut worst,
-                &mut kept,
-            );
+    let zone = |mut z: ZoneTask| {
+        let (mut worst, mut batch) = (Worst::NONE, Batch::new(c.plan.uniform_pair));
+        let mut cur = Cursor::new(z.z0);
+        while cur.done < z.z1 {
+            cur.fill::<T, P>(c, &k, (vr, wr), &lists, &mut z, &mut batch);
+            cur.apply::<T, R>(c, &mut z, &mut batch, &mut worst);
         }
         worst
     };

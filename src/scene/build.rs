@@ -756,6 +756,15 @@ pub fn plan_of(scene: &Scene) -> Plan {
             axes.join(" ")
         )
     });
+    let uniform_pair = match pair.split_first() {
+        Some((Some(p), rest)) if rest.iter().all(|q| q.as_ref() == Some(p)) => Some(*p),
+        _ => None,
+    };
+    notes.push(match uniform_pair {
+        Some(_) => "pair constants: one set for every template pair (broadcast in the pair kernel)"
+            .to_string(),
+        None => "pair constants: per template pair (loaded per contact)".to_string(),
+    });
     let clumps = scene.has_clumps();
     notes.push(if clumps {
         "clumps: on, rigid multi-sphere bodies (contacts between member spheres of different bodies)".to_string()
@@ -768,6 +777,7 @@ pub fn plan_of(scene: &Scene) -> Plan {
         clumps,
         n_types,
         pair,
+        uniform_pair,
         n_walls,
         wall,
         tn_min,

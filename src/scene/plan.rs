@@ -19,6 +19,9 @@ pub struct Plan {
     /// Per template pair constants; `None` where the material pair has no law (then the
     /// scene guarantees the pair never touches... or validation refused the deck).
     pub pair: Vec<Option<PairParams>>,
+    /// Every template pair has a law and all have the same constants: the pair kernel
+    /// broadcasts them instead of loading them per contact.
+    pub uniform_pair: Option<PairParams>,
     /// Per (template, wall) constants: `wall[t * n_walls + w]`.
     pub n_walls: usize,
     pub wall: Vec<Option<PairParams>>,
