@@ -1,19 +1,12 @@
 //! The contact law of paper-notes.md: linear spring-dashpot normal force with the plain
 //! (restitution-exact) dashpot, tangential spring with history and Coulomb cap, constant
 //! directional torque rolling friction. Tangential and rolling parts are compile-time
-//! branches (`TANG`, `ROLL`), chosen once per scene.
+//! branches (`TANG`, `ROLL`), chosen once per scene. Wall contacts call [`law`] one at a
+//! time (walls.rs); particle pairs run it four at a time, operation for operation the same
+//! (lanes.rs).
 
 use crate::math::{Real, Vec3};
 use crate::scene::PairParams;
-
-/// Force and torques of one particle-particle contact: `f` and `ti` act on i, `-f` and
-/// `tj` on j.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct PairForce {
-    pub f: Vec3,
-    pub ti: Vec3,
-    pub tj: Vec3,
-}
 
 /// The law at one contact point.
 pub struct LawOut {
@@ -104,48 +97,4 @@ pub fn law<const TANG: bool, const ROLL: bool>(
         ft,
         m_roll,
     }
-}
-
-/// What a pair contact reads of one partner besides its position.
-#[derive(Clone, Copy)]
-pub struct Side {
-    pub v: Vec3,
-    pub w: Vec3,
-    pub r: Real,
-    pub inv_inertia: Real,
-}
-
-/// Force of touching particles i and j: `d` is x_i - x_j (the minimum image), `dist2` its
-/// squared length, below (r_i + r_j)^2. Returns the overlap and the force. Callers test
-/// the touch on positions alone, so a slot that does not touch never loads velocities.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-pub fn pair_force<const TANG: bool, const ROLL: bool>(
-    p: &PairParams,
-    d: Vec3,
-    dist2: Real,
-    a: &Side,
-    b: &Side,
-    hist: &mut Vec3,
-    hist_dt: Real,
-    dt: Real,
-) -> (Real, PairForce) {
-    let dist = dist2.sqrt();
-    let n = d * (1.0 / dist);
-    let delta = a.r + b.r - dist;
-    // Lever arms from each centre to the contact point, the middle of the overlap
-    // (r - delta/2 along the normal), as LIGGGHTS does.
-    let (ci, cj) = (a.r - 0.5 * delta, b.r - 0.5 * delta);
-    let v_rel = a.v - b.v - (ci * a.w + cj * b.w).cross(&n);
-    let inv_i_sum = a.inv_inertia + b.inv_inertia;
-    let o = law::<TANG, ROLL>(p, delta, n, v_rel, a.w - b.w, inv_i_sum, hist, hist_dt, dt);
-    let nxft = n.cross(&o.ft);
-    (
-        delta,
-        PairForce {
-            f: o.f,
-            ti: -ci * nxft + o.m_roll,
-            tj: -cj * nxft - o.m_roll,
-        },
-    )
 }

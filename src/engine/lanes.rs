@@ -1,6 +1,7 @@
-//! The pair law of [`contact::pair_force`](super::contact::pair_force) over a batch of
-//! contacts, four at a time. Each lane performs the scalar law's operations in the same
-//! order (selects where the scalar law branches), so its bits are the scalar law's. The
+//! Particle pair contacts over a batch, four at a time: the pair's kinematics and
+//! [`contact::law`](super::contact::law). Each lane performs the scalar law's operations in
+//! the same order (selects where the scalar law branches), so its bits are the scalar
+//! law's (the tests below check). The
 //! four-lane type is plain arrays that the compiler turns into vector instructions: AVX2
 //! when the CPU has it (checked at run time), SSE2 otherwise.
 //!
@@ -357,7 +358,7 @@ fn put(col: &mut Col3, c: usize, v: V4) {
     col[2].put(c, v.z);
 }
 
-/// Lanes `4c..4c + 4`: `pair_force` and `law` of contact.rs, line by line.
+/// Lanes `4c..4c + 4`: the pair's kinematics, then `contact::law` line by line.
 #[inline(always)]
 fn chunk<const TANG: bool, const ROLL: bool>(b: &mut Batch, c: usize, hist_dt: Real, dt: Real) {
     let (ri, rj) = (b.ri.chunk(c), b.rj.chunk(c));
@@ -387,6 +388,8 @@ fn chunk<const TANG: bool, const ROLL: bool>(b: &mut Batch, c: usize, hist_dt: R
     let dist = b.dist2.chunk(c).sqrt();
     let n = v4(&b.d, c).scale(F4::splat(1.0) / dist);
     let delta = ri + rj - dist;
+    // Lever arms from each centre to the contact point, the middle of the overlap
+    // (r - delta/2 along the normal), as LIGGGHTS does.
     let half = F4::splat(0.5) * delta;
     let (ci, cj) = (ri - half, rj - half);
     let (wi, wj) = (v4(&b.wi, c), v4(&b.wj, c));
@@ -430,4 +433,210 @@ fn chunk<const TANG: bool, const ROLL: bool>(b: &mut Batch, c: usize, hist_dt: R
     b.delta.put(c, delta);
     // Radii are finite: a plain compare, not `min`'s NaN handling.
     b.diam.put(c, F4::splat(2.0) * ri.lt(rj).pick(ri, rj));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::contact;
+    use crate::math::Vec3;
+    use rand::{Rng, RngExt, SeedableRng};
+
+    /// One pair, the scalar way: the kinematics of [`chunk`] and `contact::law`.
+    struct Pair {
+        d: Vec3,
+        dv: Vec3,
+        wi: Vec3,
+        wj: Vec3,
+        ri: Real,
+        rj: Real,
+        inv_i: Real,
+        hist: Vec3,
+        p: PairParams,
+    }
+
+    /// Force on i, torques on i and j, history, overlap.
+    fn scalar<const T: bool, const R: bool>(q: &Pair, hist_dt: Real, dt: Real) -> [Real; 13] {
+        let dist = q.d.norm_squared().sqrt();
+        let n = q.d * (1.0 / dist);
+        let delta = q.ri + q.rj - dist;
+        let (ci, cj) = (q.ri - 0.5 * delta, q.rj - 0.5 * delta);
+        let v_rel = q.dv - (ci * q.wi + cj * q.wj).cross(&n);
+        let mut hist = q.hist;
+        let o = contact::law::<T, R>(
+            &q.p,
+            delta,
+            n,
+            v_rel,
+            q.wi - q.wj,
+            q.inv_i,
+            &mut hist,
+            hist_dt,
+            dt,
+        );
+        let nxft = n.cross(&o.ft);
+        let (ti, tj) = (-ci * nxft + o.m_roll, -cj * nxft - o.m_roll);
+        let mut out = [0.0; 13];
+        for a in 0..3 {
+            (out[a], out[3 + a], out[6 + a], out[9 + a]) = (o.f[a], ti[a], tj[a], hist[a]);
+        }
+        out[12] = delta;
+        out
+    }
+
+    /// The batch path; `plain`: the chunks without AVX2 whatever the CPU has.
+    fn lanes<const T: bool, const R: bool>(
+        pairs: &[Pair],
+        uniform: bool,
+        plain: bool,
+        hist_dt: Real,
+        dt: Real,
+    ) -> Vec<[Real; 13]> {
+        let mut b = Batch::new(uniform.then_some(pairs[0].p));
+        for (q, x) in pairs.iter().enumerate() {
+            for a in 0..3 {
+                set(&mut b.d[a], q, x.d[a]);
+                set(&mut b.dv[a], q, x.dv[a]);
+                set(&mut b.wi[a], q, x.wi[a]);
+                set(&mut b.wj[a], q, x.wj[a]);
+                set(&mut b.hist[a], q, x.hist[a]);
+            }
+            set(&mut b.dist2, q, x.d.norm_squared());
+            set(&mut b.ri, q, x.ri);
+            set(&mut b.rj, q, x.rj);
+            set(&mut b.inv_i, q, x.inv_i);
+            b.set_pair(q, &x.p);
+        }
+        b.n = pairs.len();
+        if plain {
+            for c in 0..b.n.div_ceil(4) {
+                chunk_plain::<T, R>(&mut b, c, hist_dt, dt);
+            }
+        } else {
+            law::<T, R>(&mut b, hist_dt, dt);
+        }
+        (0..pairs.len())
+            .map(|q| {
+                let mut out = [0.0; 13];
+                for a in 0..3 {
+                    out[a] = get(&b.f[a], q);
+                    out[3 + a] = get(&b.ti[a], q);
+                    out[6 + a] = get(&b.tj[a], q);
+                    out[9 + a] = if T {
+                        get(&b.hist[a], q)
+                    } else {
+                        pairs[q].hist[a]
+                    };
+                }
+                out[12] = get(&b.delta, q);
+                let (ri, rj) = (pairs[q].ri, pairs[q].rj);
+                assert_eq!(get(&b.diam, q), 2.0 * ri.min(rj));
+                out
+            })
+            .collect()
+    }
+
+    /// Random touching pairs: overlaps up to 5 %, velocities that open and close the
+    /// contact fast enough for a negative normal force, histories long enough to slide,
+    /// some without spin; the flags of `p` per pair unless `same`.
+    fn pairs(rng: &mut impl Rng, n: usize, same: Option<PairParams>) -> Vec<Pair> {
+        let mut v3 = |s: Real| {
+            Vec3::new(
+                rng.random_range(-s..s),
+                rng.random_range(-s..s),
+                rng.random_range(-s..s),
+            )
+        };
+        let dirs: Vec<Vec3> = (0..n).map(|_| v3(1.0)).collect();
+        let vels: Vec<[Vec3; 4]> = (0..n)
+            .map(|_| [v3(2.0), v3(300.0), v3(300.0), v3(1e-4)])
+            .collect();
+        dirs.into_iter()
+            .zip(vels)
+            .enumerate()
+            .map(|(k, (dir, [dv, wi, wj, hist]))| {
+                let (ri, rj) = (
+                    0.0025 * (1.0 + (k % 3) as Real),
+                    0.0025 * (1.0 + (k % 2) as Real),
+                );
+                let dist = (ri + rj) * (1.0 - 0.05 * ((k * 7919 % 101) as Real / 100.0));
+                let p = same.unwrap_or(PairParams {
+                    kn: 1e5,
+                    kt: 8e4,
+                    gamma_n: 0.1 * (1 + k % 4) as Real,
+                    mu: 0.3,
+                    muroll: 4e-5 * (k % 3) as Real,
+                    limit_force: k % 2 == 0,
+                    rolling_elastic: k % 3 == 0,
+                    rolling_cap: k % 5 < 3,
+                    rolling_torsion: k % 7 < 3,
+                    ..PairParams::default()
+                });
+                let spin = k % 6 != 0;
+                Pair {
+                    d: dir.normalize() * dist,
+                    dv,
+                    wi: if spin { wi } else { Vec3::zeros() },
+                    wj: if spin { wj } else { Vec3::zeros() },
+                    ri,
+                    rj,
+                    inv_i: 1e6 * (1.0 + (k % 5) as Real),
+                    hist: hist * (k % 4) as Real,
+                    p,
+                }
+            })
+            .collect()
+    }
+
+    fn same_bits<const T: bool, const R: bool>(pairs: &[Pair], uniform: bool) {
+        let (hist_dt, dt) = (3e-6, 3e-6);
+        for plain in [false, true] {
+            let got = lanes::<T, R>(pairs, uniform, plain, hist_dt, dt);
+            for (k, (q, g)) in pairs.iter().zip(&got).enumerate() {
+                let want = scalar::<T, R>(q, hist_dt, dt);
+                // Bits, except the sign of a zero.
+                let bits = |a: &[Real; 13]| a.map(|x| if x == 0.0 { 0 } else { x.to_bits() });
+                assert_eq!(
+                    bits(g),
+                    bits(&want),
+                    "pair {k} (tangential {T}, rolling {R}, plain {plain}): {g:?} != {want:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn lanes_give_the_scalar_laws_bits_for_every_kernel_and_flag() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        // 61 pairs: a batch with a partial last chunk.
+        let mixed = pairs(&mut rng, 61, None);
+        same_bits::<true, true>(&mixed, false);
+        same_bits::<true, false>(&mixed, false);
+        same_bits::<false, true>(&mixed, false);
+        same_bits::<false, false>(&mixed, false);
+        let one = PairParams {
+            limit_force: true,
+            rolling_cap: true,
+            ..mixed[0].p
+        };
+        let uniform = pairs(&mut rng, 40, Some(one));
+        same_bits::<true, true>(&uniform, true);
+        same_bits::<true, true>(&uniform, false);
+        // The cases the selects stand for all occur.
+        let f: Vec<[Real; 13]> = mixed
+            .iter()
+            .map(|q| scalar::<true, true>(q, 3e-6, 3e-6))
+            .collect();
+        let clamped = mixed
+            .iter()
+            .zip(&f)
+            .filter(|(q, o)| q.p.limit_force && o[..3] == [0.0; 3][..])
+            .count();
+        assert!(clamped > 0 && mixed.iter().any(|q| q.wi == Vec3::zeros()));
+        let sliding = mixed.iter().zip(&f).filter(|(q, o)| {
+            let h = Vec3::new(o[9], o[10], o[11]);
+            h.norm() < (q.hist + q.dv * 3e-6).norm() * 0.999
+        });
+        assert!(sliding.count() > 0);
+    }
 }

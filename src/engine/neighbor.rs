@@ -382,6 +382,7 @@ mod tests {
             clumps: false,
             n_types: 1,
             pair: vec![Some(PairParams::default())],
+            uniform_pair: Some(PairParams::default()),
             n_walls: 0,
             wall: Vec::new(),
             tn_min: 1.0,

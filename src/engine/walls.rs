@@ -437,6 +437,7 @@ mod tests {
             clumps: false,
             n_types: 1,
             pair: vec![None],
+            uniform_pair: None,
             n_walls: 1,
             wall: vec![Some(PairParams::default())],
             tn_min: 1.0,
