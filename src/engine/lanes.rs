@@ -251,10 +251,14 @@ pub fn get(c: &Col, l: usize) -> Real {
 /// The flag bits of a pair's parameters.
 #[inline(always)]
 pub fn flags_of(p: &PairParams) -> u64 {
-    (p.limit_force as u64) * LIMIT_FORCE
-        | (p.rolling_elastic as u64) * ROLLING_ELASTIC
-        | (p.rolling_cap as u64) * ROLLING_CAP
-        | (p.rolling_torsion as u64) * ROLLING_TORSION
+    [
+        (p.limit_force, LIMIT_FORCE),
+        (p.rolling_elastic, ROLLING_ELASTIC),
+        (p.rolling_cap, ROLLING_CAP),
+        (p.rolling_torsion, ROLLING_TORSION),
+    ]
+    .iter()
+    .fold(0, |f, &(on, bit)| if on { f | bit } else { f })
 }
 
 impl Batch {
