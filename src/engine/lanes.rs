@@ -305,6 +305,15 @@ impl Batch {
     }
 }
 
+/// The pair kernel this CPU runs, in words (`demdeck check`).
+pub fn kernel() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        return "contacts four at a time, AVX2 (gathered per batch of up to 64)";
+    }
+    "contacts four at a time, without AVX2 on this CPU (gathered per batch of up to 64)"
+}
+
 /// Evaluate the law for lanes `0..b.n` (the rest of the last chunk computes on stale
 /// inputs and is never read).
 pub fn law<const TANG: bool, const ROLL: bool>(b: &mut Batch, hist_dt: Real, dt: Real) {

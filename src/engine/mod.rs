@@ -22,7 +22,7 @@ mod forces;
 mod guard;
 pub mod insert;
 mod integrate;
-mod lanes;
+pub mod lanes;
 pub mod mesh;
 pub mod neighbor;
 pub mod periodic;

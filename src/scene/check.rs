@@ -441,6 +441,7 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
         let _ = writeln!(o, "  {note}");
     }
     let _ = writeln!(o, "  force pass: {}", force_pass(spheres, plan.clumps));
+    let _ = writeln!(o, "  pair law: {}", crate::engine::lanes::kernel());
     let _ = writeln!(
         o,
         "  memory estimate: {:.1} MiB (about {} bytes per sphere)",
