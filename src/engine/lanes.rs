@@ -224,6 +224,14 @@ pub struct Batch {
     pub mu: Col,
     pub muroll: Col,
     pub flags: [u64; CAP],
+    /// Between the law's two sweeps: unit normal, lever arms, normal force, Coulomb cap,
+    /// squared spring force.
+    pub nrm: Col3,
+    pub ci: Col,
+    pub cj: Col,
+    pub fn_s: Col,
+    pub cap: Col,
+    pub ft2: Col,
     /// Results: force on i, torques on i and j, overlap, smaller diameter.
     pub f: Col3,
     pub ti: Col3,
@@ -293,6 +301,12 @@ impl Batch {
             mu: z,
             muroll: z,
             flags: [0; CAP],
+            nrm: [z; 3],
+            ci: z,
+            cj: z,
+            fn_s: z,
+            cap: z,
+            ft2: z,
             f: [z; 3],
             ti: [z; 3],
             tj: [z; 3],
@@ -315,19 +329,28 @@ pub fn kernel() -> &'static str {
 }
 
 /// Evaluate the law for lanes `0..b.n` (the rest of the last chunk computes on stale
-/// inputs and is never read).
+/// inputs and is never read), in two sweeps over the chunks: each chunk's chain of square
+/// roots and divisions is longer than the processor can look ahead, so halving it lets
+/// the next chunk's start overlap.
 pub fn law<const TANG: bool, const ROLL: bool>(b: &mut Batch, hist_dt: Real, dt: Real) {
     let chunks = b.n.div_ceil(4).min(CHUNKS);
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         for c in 0..chunks {
             // SAFETY: the CPU has AVX2, checked above.
-            unsafe { chunk_avx2::<TANG, ROLL>(b, c, hist_dt, dt) };
+            unsafe { normal_avx2::<TANG>(b, c, hist_dt) };
+        }
+        for c in 0..chunks {
+            // SAFETY: as above.
+            unsafe { rest_avx2::<TANG, ROLL>(b, c, dt) };
         }
         return;
     }
     for c in 0..chunks {
-        chunk_plain::<TANG, ROLL>(b, c, hist_dt, dt);
+        normal_plain::<TANG>(b, c, hist_dt);
+    }
+    for c in 0..chunks {
+        rest_plain::<TANG, ROLL>(b, c, dt);
     }
 }
 
@@ -336,46 +359,31 @@ pub fn law<const TANG: bool, const ROLL: bool>(b: &mut Batch, hist_dt: Real, dt:
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline(never)]
-fn chunk_avx2<const TANG: bool, const ROLL: bool>(
-    b: &mut Batch,
-    c: usize,
-    hist_dt: Real,
-    dt: Real,
-) {
-    chunk::<TANG, ROLL>(b, c, hist_dt, dt);
+fn normal_avx2<const TANG: bool>(b: &mut Batch, c: usize, hist_dt: Real) {
+    normal::<TANG>(b, c, hist_dt);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline(never)]
+fn rest_avx2<const TANG: bool, const ROLL: bool>(b: &mut Batch, c: usize, dt: Real) {
+    rest::<TANG, ROLL>(b, c, dt);
 }
 
 #[inline(never)]
-fn chunk_plain<const TANG: bool, const ROLL: bool>(
-    b: &mut Batch,
-    c: usize,
-    hist_dt: Real,
-    dt: Real,
-) {
-    chunk::<TANG, ROLL>(b, c, hist_dt, dt);
+fn normal_plain<const TANG: bool>(b: &mut Batch, c: usize, hist_dt: Real) {
+    normal::<TANG>(b, c, hist_dt);
 }
 
-#[inline(always)]
-fn v4(col: &Col3, c: usize) -> V4 {
-    V4 {
-        x: col[0].chunk(c),
-        y: col[1].chunk(c),
-        z: col[2].chunk(c),
-    }
+#[inline(never)]
+fn rest_plain<const TANG: bool, const ROLL: bool>(b: &mut Batch, c: usize, dt: Real) {
+    rest::<TANG, ROLL>(b, c, dt);
 }
 
+/// Lane constants of chunk `c`: kn, gamma_n, kt, mu, muroll, flags.
 #[inline(always)]
-fn put(col: &mut Col3, c: usize, v: V4) {
-    col[0].put(c, v.x);
-    col[1].put(c, v.y);
-    col[2].put(c, v.z);
-}
-
-/// Lanes `4c..4c + 4`: the pair's kinematics, then `contact::law` line by line.
-#[inline(always)]
-fn chunk<const TANG: bool, const ROLL: bool>(b: &mut Batch, c: usize, hist_dt: Real, dt: Real) {
-    let (ri, rj) = (b.ri.chunk(c), b.rj.chunk(c));
-    let (kn, gamma_n, kt, mu, muroll, flags) = match &b.uniform {
+fn constants(b: &Batch, c: usize) -> (F4, F4, F4, F4, F4, [u64; 4]) {
+    match &b.uniform {
         Some(p) => (
             F4::splat(p.kn),
             F4::splat(p.gamma_n),
@@ -397,7 +405,32 @@ fn chunk<const TANG: bool, const ROLL: bool>(b: &mut Batch, c: usize, hist_dt: R
                 b.flags[4 * c + 3],
             ],
         ),
-    };
+    }
+}
+
+#[inline(always)]
+fn v4(col: &Col3, c: usize) -> V4 {
+    V4 {
+        x: col[0].chunk(c),
+        y: col[1].chunk(c),
+        z: col[2].chunk(c),
+    }
+}
+
+#[inline(always)]
+fn put(col: &mut Col3, c: usize, v: V4) {
+    col[0].put(c, v.x);
+    col[1].put(c, v.y);
+    col[2].put(c, v.z);
+}
+
+/// Lanes `4c..4c + 4`, first sweep: the pair's kinematics, then `contact::law` line by
+/// line up to the Coulomb test (normal, lever arms, normal force, the unscaled spring in
+/// the history, its cap and squared force into the scratch columns).
+#[inline(always)]
+fn normal<const TANG: bool>(b: &mut Batch, c: usize, hist_dt: Real) {
+    let (ri, rj) = (b.ri.chunk(c), b.rj.chunk(c));
+    let (kn, gamma_n, kt, mu, _, flags) = constants(b, c);
     let dist = b.dist2.chunk(c).sqrt();
     let n = v4(&b.d, c).scale(F4::splat(1.0) / dist);
     let delta = ri + rj - dist;
@@ -407,21 +440,37 @@ fn chunk<const TANG: bool, const ROLL: bool>(b: &mut Batch, c: usize, hist_dt: R
     let (ci, cj) = (ri - half, rj - half);
     let (wi, wj) = (v4(&b.wi, c), v4(&b.wj, c));
     let v_rel = v4(&b.dv, c).sub(wi.scale(ci).add(wj.scale(cj)).cross(n));
-    let w_rel = wi.sub(wj);
-    let inv_i = b.inv_i.chunk(c);
     // law
     let vn = v_rel.dot(n);
     let fn0 = kn * delta - gamma_n * vn;
     let clamp = M4::flag(flags, LIMIT_FORCE).and(fn0.lt(F4::splat(0.0)));
     let fn_s = clamp.pick(F4::splat(0.0), fn0);
-    let fn_abs = fn_s.abs();
-    let mut ft = V4::ZERO;
     if TANG {
         let xi = v4(&b.hist, c).add(v_rel.sub(n.scale(vn)).scale(F4::splat(hist_dt)));
         let xi = xi.sub(n.scale(xi.dot(n)));
         let spring = xi.scale(-kt);
-        let cap = mu * fn_abs;
-        let ft2 = spring.dot(spring);
+        b.cap.put(c, mu * fn_s.abs());
+        b.ft2.put(c, spring.dot(spring));
+        put(&mut b.hist, c, xi);
+    }
+    put(&mut b.nrm, c, n);
+    b.ci.put(c, ci);
+    b.cj.put(c, cj);
+    b.fn_s.put(c, fn_s);
+    b.delta.put(c, delta);
+}
+
+/// Second sweep: the Coulomb cap, rolling torque, force and torques.
+#[inline(always)]
+fn rest<const TANG: bool, const ROLL: bool>(b: &mut Batch, c: usize, dt: Real) {
+    let (kn, _, kt, _, muroll, flags) = constants(b, c);
+    let n = v4(&b.nrm, c);
+    let (fn_s, delta) = (b.fn_s.chunk(c), b.delta.chunk(c));
+    let fn_abs = fn_s.abs();
+    let mut ft = V4::ZERO;
+    if TANG {
+        let (xi, cap, ft2) = (v4(&b.hist, c), b.cap.chunk(c), b.ft2.chunk(c));
+        let spring = xi.scale(-kt);
         let slide = ft2.gt(cap * cap);
         let s = cap / ft2.sqrt();
         ft = slide.pick3(spring.scale(s), spring);
@@ -429,6 +478,8 @@ fn chunk<const TANG: bool, const ROLL: bool>(b: &mut Batch, c: usize, hist_dt: R
     }
     let mut m_roll = V4::ZERO;
     if ROLL {
+        let w_rel = v4(&b.wi, c).sub(v4(&b.wj, c));
+        let inv_i = b.inv_i.chunk(c);
         let w2 = w_rel.dot(w_rel);
         let load = M4::flag(flags, ROLLING_ELASTIC).pick(kn * delta, fn_abs);
         let (m, wn) = (muroll * load, w2.sqrt());
@@ -440,10 +491,11 @@ fn chunk<const TANG: bool, const ROLL: bool>(b: &mut Batch, c: usize, hist_dt: R
         m_roll = w2.gt(F4::splat(0.0)).pick3(dir.scale(-factor), V4::ZERO);
     }
     let nxft = n.cross(ft);
+    let (ci, cj) = (b.ci.chunk(c), b.cj.chunk(c));
     put(&mut b.f, c, n.scale(fn_s).add(ft));
     put(&mut b.ti, c, nxft.scale(-ci).add(m_roll));
     put(&mut b.tj, c, nxft.scale(-cj).sub(m_roll));
-    b.delta.put(c, delta);
+    let (ri, rj) = (b.ri.chunk(c), b.rj.chunk(c));
     // Radii are finite: a plain compare, not `min`'s NaN handling.
     b.diam.put(c, F4::splat(2.0) * ri.lt(rj).pick(ri, rj));
 }
@@ -455,7 +507,7 @@ mod tests {
     use crate::math::Vec3;
     use rand::{Rng, RngExt, SeedableRng};
 
-    /// One pair, the scalar way: the kinematics of [`chunk`] and `contact::law`.
+    /// One pair, the scalar way: the kinematics of [`normal`] and `contact::law`.
     struct Pair {
         d: Vec3,
         dv: Vec3,
@@ -523,7 +575,10 @@ mod tests {
         b.n = pairs.len();
         if plain {
             for c in 0..b.n.div_ceil(4) {
-                chunk_plain::<T, R>(&mut b, c, hist_dt, dt);
+                normal_plain::<T>(&mut b, c, hist_dt);
+            }
+            for c in 0..b.n.div_ceil(4) {
+                rest_plain::<T, R>(&mut b, c, dt);
             }
         } else {
             law::<T, R>(&mut b, hist_dt, dt);
