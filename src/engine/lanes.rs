@@ -90,6 +90,11 @@ impl F4 {
 }
 
 impl M4 {
+    /// Some lane is set.
+    #[inline(always)]
+    fn any(self) -> bool {
+        self.0.iter().fold(0, |a, &m| a | m) != 0
+    }
     /// The lanes whose flag word has `bit` set.
     #[inline(always)]
     fn flag(flags: [u64; 4], bit: u64) -> M4 {
@@ -472,9 +477,14 @@ fn rest<const TANG: bool, const ROLL: bool>(b: &mut Batch, c: usize, dt: Real) {
         let (xi, cap, ft2) = (v4(&b.hist, c), b.cap.chunk(c), b.ft2.chunk(c));
         let spring = xi.scale(-kt);
         let slide = ft2.gt(cap * cap);
-        let s = cap / ft2.sqrt();
-        ft = slide.pick3(spring.scale(s), spring);
-        put(&mut b.hist, c, slide.pick3(xi.scale(s), xi));
+        ft = spring;
+        // Most chunks of a resting bed have no sliding contact: no square root and
+        // division on their path then.
+        if slide.any() {
+            let s = cap / ft2.sqrt();
+            ft = slide.pick3(spring.scale(s), spring);
+            put(&mut b.hist, c, slide.pick3(xi.scale(s), xi));
+        }
     }
     let mut m_roll = V4::ZERO;
     if ROLL {
@@ -483,9 +493,11 @@ fn rest<const TANG: bool, const ROLL: bool>(b: &mut Batch, c: usize, dt: Real) {
         let w2 = w_rel.dot(w_rel);
         let load = M4::flag(flags, ROLLING_ELASTIC).pick(kn * delta, fn_abs);
         let (m, wn) = (muroll * load, w2.sqrt());
-        let dti = F4::splat(dt) * inv_i;
         let capped = M4::flag(flags, ROLLING_CAP).and_not((m * F4::splat(dt) * inv_i).le(wn));
-        let factor = capped.pick(F4::splat(1.0) / dti, m / wn);
+        let mut factor = m / wn;
+        if capped.any() {
+            factor = capped.pick(F4::splat(1.0) / (F4::splat(dt) * inv_i), factor);
+        }
         let twist = w_rel.sub(n.scale(w_rel.dot(n)));
         let dir = M4::flag(flags, ROLLING_TORSION).pick3(w_rel, twist);
         m_roll = w2.gt(F4::splat(0.0)).pick3(dir.scale(-factor), V4::ZERO);
