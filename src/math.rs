@@ -9,6 +9,21 @@ pub type Mat3 = nalgebra::Matrix3<Real>;
 /// Unit quaternion (orientations of rigid bodies).
 pub type Quat = nalgebra::UnitQuaternion<Real>;
 
+/// Arithmetic shared by a scalar and the force pass's four-lane type (`engine::lanes`),
+/// so that formulas such as the periodic image are written once for both.
+pub trait Lane:
+    Copy + std::ops::Add<Output = Self> + std::ops::Sub<Output = Self> + std::ops::Mul<Output = Self>
+{
+    fn splat(a: Real) -> Self;
+}
+
+impl Lane for Real {
+    #[inline(always)]
+    fn splat(a: Real) -> Real {
+        a
+    }
+}
+
 /// Shorthand constructor.
 #[inline]
 pub fn vec3(x: Real, y: Real, z: Real) -> Vec3 {

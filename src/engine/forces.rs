@@ -177,9 +177,6 @@ pub fn run<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) -> 
     }
 }
 
-/// Slots screened at a time (a row of a settled bed holds about four).
-const SCREEN: usize = 32;
-
 /// Set in [`Batch::dst`] when a lane's j-side goes to the cross buffer.
 const BEYOND: u32 = 1 << 31;
 
@@ -187,38 +184,40 @@ const BEYOND: u32 = 1 << 31;
 #[derive(Clone, Copy)]
 struct Lists<'a> {
     start: &'a [u32],
+    pi: &'a [u32],
     split: &'a [u32],
     pj: &'a [u32],
     cross0: &'a [u32],
 }
 
-/// Where a zone's rows stand: rows below `next` are screened (and row `next` up to its
-/// slot `c0`), rows below `done` are complete; `own` is the running own sum (force, torque)
-/// of row `done`.
+/// Where a zone's rows stand: slots below `slot` are screened, rows below `next` wholly,
+/// rows below `done` are complete; `own` is the running own sum (force, torque) of row
+/// `done`.
 struct Cursor {
+    slot: usize,
     next: usize,
-    c0: usize,
     done: usize,
     own: (Vec3, Vec3),
 }
 
 impl Cursor {
-    fn new(i0: usize) -> Cursor {
+    /// At the zone's first row and slot.
+    fn new(z: &ZoneTask) -> Cursor {
         Cursor {
-            next: i0,
-            c0: 0,
-            done: i0,
+            slot: z.s0,
+            next: z.z0,
+            done: z.z0,
             own: (Vec3::zeros(), Vec3::zeros()),
         }
     }
 
-    /// Screen the zone's rows from `next` on into the batch, until it could not take
-    /// another chunk or the zone ends.
+    /// Screen the zone's slots from `slot` on into the batch, as many as it can take, in
+    /// the order of the lists (rows ascending, partners ascending), across rows.
     ///
-    /// A chunk of [`SCREEN`] slots goes in two phases: a screen on positions, branch-free,
-    /// keeps the touching slots and clears the others' history (a settled bed's list has
-    /// about as many touching as non-touching slots, in no predictable pattern, so a
-    /// branch per slot mispredicts often); then the kept slots' inputs go into the batch.
+    /// Two phases: a screen on positions, four slots at a time and branch-free, keeps the
+    /// touching slots and clears the others' history (a settled bed's list has about as
+    /// many touching as non-touching slots, in no predictable pattern, so a branch per slot
+    /// mispredicts often); then the kept slots' inputs go into the batch.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn fill<const T: bool, const P: bool>(
@@ -230,86 +229,67 @@ impl Cursor {
         z: &mut ZoneTask,
         b: &mut Batch,
     ) {
-        while self.next < z.z1 {
-            let i = self.next;
-            let (a0, sp, a1) = (
-                l.start[i] as usize,
-                l.split[i] as usize,
-                l.start[i + 1] as usize,
-            );
-            let e = l.cross0[i] as usize - z.e0;
-            if self.c0 == 0 && sp < a1 {
-                // Non-touching slots of later zones give nothing.
-                z.cross[e..e + (a1 - sp)].fill(SlotForce::default());
+        // A lane is written before it is known to touch, so one stays spare:
+        // b.n + n <= b.n + (s1 - s0) < CAP, and masking a lane with CAP - 1 changes nothing
+        // but drops the bounds checks.
+        let (s0, q0) = (self.slot, b.n);
+        let s1 = (l.start[z.z1] as usize).min(s0 + (lanes::CAP - 1 - q0));
+        let mut n = 0;
+        for g in (s0..s1).step_by(4) {
+            // Past s1 the last slot again, never kept.
+            let at: [usize; 4] = std::array::from_fn(|m| (g + m).min(s1 - 1));
+            let (i, j) = (at.map(|s| l.pi[s] as usize), at.map(|s| l.pj[s] as usize));
+            let (d, dist2) = lanes::separation4::<P>(c.per, i.map(|i| k.x[i]), j.map(|j| k.x[j]));
+            for m in 0..4 {
+                let rs = k.radius[i[m]] + k.radius[j[m]];
+                let live = if g + m < s1 { u64::MAX } else { 0 };
+                let touch = touch_mask(dist2.0[m], rs * rs) & live;
+                let q = (q0 + n) & (lanes::CAP - 1);
+                for a in 0..3 {
+                    lanes::set(&mut b.d[a], q, d[a].0[m]);
+                }
+                lanes::set(&mut b.dist2, q, dist2.0[m]);
+                b.slot[q] = at[m] as u32;
+                n += (touch & 1) as usize;
+                if T && live != 0 {
+                    let h = &mut z.hist[g + m - z.s0];
+                    *h = h.map(|a| Real::from_bits(a.to_bits() & touch));
+                }
             }
-            let (xi, ti, ri, vi, wi, inv_i) = (
-                k.x[i],
-                k.template[i],
-                k.radius[i],
-                v[i],
-                w[i],
-                k.inv_inertia[i],
-            );
-            while a0 + self.c0 < a1 {
-                let s0 = a0 + self.c0;
-                let s1 = a1.min(s0 + SCREEN);
-                if b.n + (s1 - s0) > lanes::CAP {
-                    return;
-                }
-                let (pj, hist) = (&l.pj[s0..s1], &mut z.hist[s0 - z.s0..s1 - z.s0]);
-                // Lanes b.n.. take the chunk's touching slots: b.n + n <= b.n + s < CAP, so
-                // masking a lane with CAP - 1 changes nothing but drops the bounds checks.
-                let (q0, mut n) = (b.n, 0);
-                for (s, (&j, h)) in pj.iter().zip(hist.iter_mut()).enumerate() {
-                    let j = j as usize;
-                    let d = separation::<P>(c, xi, k.x[j]);
-                    let dist2 = d.norm_squared();
-                    let rs = ri + k.radius[j];
-                    let touch = touch_mask(dist2, rs * rs);
-                    let q = (q0 + n) & (lanes::CAP - 1);
-                    for a in 0..3 {
-                        lanes::set(&mut b.d[a], q, d[a]);
-                    }
-                    lanes::set(&mut b.dist2, q, dist2);
-                    b.slot[q] = s as u32;
-                    n += (touch & 1) as usize;
-                    if T {
-                        *h = h.map(|a| Real::from_bits(a.to_bits() & touch));
-                    }
-                }
-                for q in q0..q0 + n {
-                    let q = q & (lanes::CAP - 1);
-                    let s = b.slot[q] as usize;
-                    let j = pj[s] as usize;
-                    for a in 0..3 {
-                        lanes::set(&mut b.dv[a], q, vi[a] - v[j][a]);
-                        lanes::set(&mut b.wi[a], q, wi[a]);
-                        lanes::set(&mut b.wj[a], q, w[j][a]);
-                        lanes::set(&mut b.hist[a], q, hist[s][a]);
-                    }
-                    lanes::set(&mut b.ri, q, ri);
-                    lanes::set(&mut b.rj, q, k.radius[j]);
-                    lanes::set(&mut b.inv_i, q, inv_i + k.inv_inertia[j]);
-                    if b.uniform.is_none() {
-                        // Lists hold only pairs with a law; a pair without one would get
-                        // zero constants, so no force.
-                        let p = c.plan.pair(ti, k.template[j]).copied().unwrap_or_default();
-                        b.set_pair(q, &p);
-                    }
-                    let slot = s0 + s;
-                    b.row[q] = i as u32;
-                    b.slot[q] = (slot - z.s0) as u32;
-                    b.dst[q] = if slot < sp {
-                        (j - z.z0) as u32
-                    } else {
-                        (e + slot - sp) as u32 | BEYOND
-                    };
-                }
-                b.n += n;
-                self.c0 = s1 - a0;
+        }
+        for q in q0..q0 + n {
+            let q = q & (lanes::CAP - 1);
+            let s = b.slot[q] as usize;
+            let (i, j) = (l.pi[s] as usize, l.pj[s] as usize);
+            let h = z.hist[s - z.s0];
+            for a in 0..3 {
+                lanes::set(&mut b.dv[a], q, v[i][a] - v[j][a]);
+                lanes::set(&mut b.wi[a], q, w[i][a]);
+                lanes::set(&mut b.wj[a], q, w[j][a]);
+                lanes::set(&mut b.hist[a], q, h[a]);
             }
+            lanes::set(&mut b.ri, q, k.radius[i]);
+            lanes::set(&mut b.rj, q, k.radius[j]);
+            lanes::set(&mut b.inv_i, q, k.inv_inertia[i] + k.inv_inertia[j]);
+            if b.uniform.is_none() {
+                // Lists hold only pairs with a law; a pair without one would get zero
+                // constants, so no force.
+                let p = c.plan.pair(k.template[i], k.template[j]);
+                b.set_pair(q, &p.copied().unwrap_or_default());
+            }
+            let sp = l.split[i] as usize;
+            b.row[q] = i as u32;
+            b.slot[q] = (s - z.s0) as u32;
+            b.dst[q] = if s < sp {
+                (j - z.z0) as u32
+            } else {
+                (l.cross0[i] as usize - z.e0 + s - sp) as u32 | BEYOND
+            };
+        }
+        b.n += n;
+        self.slot = s1;
+        while self.next < z.z1 && l.start[self.next + 1] as usize <= s1 {
             self.next += 1;
-            self.c0 = 0;
         }
     }
 
@@ -380,13 +360,6 @@ fn touch_mask(dist2: Real, rs2: Real) -> u64 {
     (((dist2 - rs2).to_bits() as i64) >> 63) as u64
 }
 
-/// x_i - x_j, the minimum image with periodic axes (`P`).
-#[inline(always)]
-fn separation<const P: bool>(c: &Pass, xi: Vec3, xj: Vec3) -> Vec3 {
-    let d = xi - xj;
-    if P { c.per.image(d) } else { d }
-}
-
 /// All zones in order as one, each particle finished once its row is: when row i is
 /// complete, the rows below it have scattered into f[i] and written its cross terms, so
 /// f[i] is complete. The sums are those of [`parallel`].
@@ -396,6 +369,7 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
     let (k, [v, w, f, torque]) = split(a.state);
     let lists = Lists {
         start: &nl.start,
+        pi: &nl.pi,
         split: &nl.split,
         pj: &nl.pj,
         cross0: &nl.cross0,
@@ -414,7 +388,9 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
     let (nf, ms) = (c.n_facets, c.mesh_slots);
     let (mut pairs, mut walls, mut bad) = (Worst::NONE, Worst::NONE, None);
     let mut batch = Batch::new(c.plan.uniform_pair);
-    let mut cur = Cursor::new(0);
+    // Non-touching slots of later zones give nothing.
+    z.cross.fill(SlotForce::default());
+    let mut cur = Cursor::new(&z);
     while cur.done < n {
         cur.fill::<T, P>(c, &k, (v, w), &lists, &mut z, &mut batch);
         for i in cur.apply::<T, R>(c, &mut z, &mut batch, &mut pairs) {
@@ -464,6 +440,7 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
     // Pass 1: each zone with its own slices of the forces, the history and the buffer.
     let lists = Lists {
         start: &nl.start,
+        pi: &nl.pi,
         split: &nl.split,
         pj: &nl.pj,
         cross0: &nl.cross0,
@@ -500,7 +477,8 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
     let (vr, wr) = (&*v, &*w);
     let zone = |mut z: ZoneTask| {
         let (mut worst, mut batch) = (Worst::NONE, Batch::new(c.plan.uniform_pair));
-        let mut cur = Cursor::new(z.z0);
+        z.cross.fill(SlotForce::default());
+        let mut cur = Cursor::new(&z);
         while cur.done < z.z1 {
             cur.fill::<T, P>(c, &k, (vr, wr), &lists, &mut z, &mut batch);
             cur.apply::<T, R>(c, &mut z, &mut batch, &mut worst);

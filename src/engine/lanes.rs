@@ -8,7 +8,8 @@
 //! The force pass gathers the touching pairs of several rows into a [`Batch`] (inputs in
 //! columns of lanes), runs [`law`] over it, and applies the results in lane order.
 
-use crate::math::Real;
+use super::periodic::Periodic;
+use crate::math::{Lane, Real, Vec3};
 use crate::scene::PairParams;
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
@@ -19,7 +20,14 @@ const CHUNKS: usize = CAP / 4;
 /// Four lanes.
 #[derive(Clone, Copy, Default)]
 #[repr(C, align(32))]
-pub struct F4([Real; 4]);
+pub struct F4(pub [Real; 4]);
+
+impl Lane for F4 {
+    #[inline(always)]
+    fn splat(a: Real) -> F4 {
+        F4([a; 4])
+    }
+}
 
 /// A per-lane condition: all bits of a lane set or none.
 #[derive(Clone, Copy)]
@@ -52,10 +60,6 @@ impl Neg for F4 {
 }
 
 impl F4 {
-    #[inline(always)]
-    fn splat(a: Real) -> F4 {
-        F4([a; 4])
-    }
     #[inline(always)]
     fn map(self, f: impl Fn(Real) -> Real) -> F4 {
         let a = self.0;
@@ -324,6 +328,17 @@ impl Batch {
     }
 }
 
+/// Separations x_i - x_j of four pairs (the minimum image with periodic axes, `P`), by
+/// axis, and their squares: the scalar `Periodic::image` and `norm_squared` per lane.
+#[inline(always)]
+pub fn separation4<const P: bool>(per: &Periodic, xi: [Vec3; 4], xj: [Vec3; 4]) -> ([F4; 3], F4) {
+    let d: [F4; 3] = std::array::from_fn(|a| {
+        let d = F4(std::array::from_fn(|l| xi[l][a])) - F4(std::array::from_fn(|l| xj[l][a]));
+        if P { per.image_axis(a, d) } else { d }
+    });
+    (d, d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+}
+
 /// The pair kernel this CPU runs, in words (`demdeck check`).
 pub fn kernel() -> &'static str {
     #[cfg(target_arch = "x86_64")]
@@ -516,7 +531,6 @@ fn rest<const TANG: bool, const ROLL: bool>(b: &mut Batch, c: usize, dt: Real) {
 mod tests {
     use super::*;
     use crate::engine::contact;
-    use crate::math::Vec3;
     use rand::{Rng, RngExt, SeedableRng};
 
     /// One pair, the scalar way: the kinematics of [`normal`] and `contact::law`.

@@ -2,7 +2,7 @@
 //! wrap into `[lo, hi)` and particle pairs interact through the minimum image.
 
 use crate::deck::Diagnostic;
-use crate::math::{Real, Vec3};
+use crate::math::{Lane, Real, Vec3};
 use crate::scene::{Aabb, Scene};
 
 /// Number of neighbour cells a period must hold: with three or more, the cells at -1, 0
@@ -53,10 +53,16 @@ impl Periodic {
     #[inline(always)]
     pub fn image(&self, mut d: Vec3) -> Vec3 {
         for a in 0..3 {
-            let k = (d[a] * self.inv[a] + ROUND) - ROUND;
-            d[a] -= k * self.len[a];
+            d[a] = self.image_axis(a, d[a]);
         }
         d
+    }
+
+    /// [`image`](Self::image) along axis `a`, for a scalar or lanes.
+    #[inline(always)]
+    pub fn image_axis<T: Lane>(&self, a: usize, d: T) -> T {
+        let k = (d * T::splat(self.inv[a]) + T::splat(ROUND)) - T::splat(ROUND);
+        d - k * T::splat(self.len[a])
     }
 
     /// Wrap `x` into `[lo, hi)` along the periodic axes; returns the shift applied.
