@@ -245,8 +245,8 @@ impl Cursor {
                 let live = if g + m < s1 { u64::MAX } else { 0 };
                 let touch = touch_mask(dist2.0[m], rs * rs) & live;
                 let q = (q0 + n) & (lanes::CAP - 1);
-                for a in 0..3 {
-                    lanes::set(&mut b.d[a], q, d[a].0[m]);
+                for (col, da) in b.d.iter_mut().zip(&d) {
+                    lanes::set(col, q, da.0[m]);
                 }
                 lanes::set(&mut b.dist2, q, dist2.0[m]);
                 b.slot[q] = at[m] as u32;
