@@ -1,11 +1,14 @@
 //! The force evaluation of a step, fused per particle: pair contacts over the half lists,
 //! walls, gravity and, for spheres, the closing half kick of velocity Verlet.
 //!
-//! Serial (below `ZONED_FROM` particles): one pass in index order. Row i's pairs
-//! (partners j > i) add to i's own sum and scatter into f[j]. When row i is reached every
-//! row below it is done, so f[i] already holds all terms where i is the j side, and i is
-//! finished at once: walls, gravity, kick. Kicking in place is safe because only rows up
-//! to i read i's state.
+//! Pairs go in batches: the slots are screened on positions as one stream across rows,
+//! the touching ones gathered into a [`Batch`], the law run over it four contacts at a time
+//! (lanes.rs), and the results applied in list order: row i's pairs (partners j > i) add
+//! to i's own sum and scatter into f[j].
+//! Serial (below `ZONED_FROM` particles): one pass in index order. When row i has been
+//! applied every row below it has been too, so f[i] holds all terms where i is the j side,
+//! and i is finished at once: walls, gravity, kick. Kicking in place is safe because only
+//! rows up to i read i's state, and they were gathered before.
 //! Zoned (from `ZONED_FROM` particles, which are then in cell order): the particles form
 //! a fixed number of zones of consecutive indices. Pass 1 runs the zones in parallel as
 //! above, except that the j-side terms of pairs reaching into a later zone go to a cross

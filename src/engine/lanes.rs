@@ -1,9 +1,9 @@
 //! Particle pair contacts over a batch, four at a time: the pair's kinematics and
 //! [`contact::law`](super::contact::law). Each lane performs the scalar law's operations in
 //! the same order (selects where the scalar law branches), so its bits are the scalar
-//! law's (the tests below check). The
-//! four-lane type is plain arrays that the compiler turns into vector instructions: AVX2
-//! when the CPU has it (checked at run time), SSE2 otherwise.
+//! law's (the tests below check). The four-lane type is plain arrays that the compiler
+//! turns into vector instructions: AVX2 when the CPU has it (checked at run time), SSE2
+//! otherwise.
 //!
 //! The force pass gathers the touching pairs of several rows into a [`Batch`] (inputs in
 //! columns of lanes), runs [`law`] over it, and applies the results in lane order.
@@ -13,7 +13,8 @@ use crate::math::{Lane, Real, Vec3};
 use crate::scene::PairParams;
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
-/// Lanes per batch: room for two screened chunks of a row at least.
+/// Lanes per batch: enough to keep the law's chunks streaming, few enough that the batch
+/// (about 23 KB) stays in L1.
 pub const CAP: usize = 64;
 const CHUNKS: usize = CAP / 4;
 
