@@ -19,7 +19,7 @@ pub const CAP: usize = 64;
 const CHUNKS: usize = CAP / 4;
 
 /// Four lanes.
-#[derive(Clone, Copy, Default)]
+#[derive(Clone, Copy)]
 #[repr(C, align(32))]
 pub struct F4(pub [Real; 4]);
 
@@ -133,7 +133,8 @@ impl M4 {
     }
 }
 
-/// Four 3-vectors, by component. Products and sums in nalgebra's order.
+/// Four 3-vectors, by component. Products and sums in nalgebra's order (less the `0 +` that
+/// starts its dot products, which can change only the sign of a zero).
 #[derive(Clone, Copy)]
 struct V4 {
     x: F4,
