@@ -461,8 +461,8 @@ fn force_pass(spheres: usize, clumps: bool) -> String {
     };
     if spheres < ZONED_FROM {
         format!(
-            "sequential, each particle finished ({finish}) right after its pair row (below \
-             {ZONED_FROM} particles)"
+            "sequential, each particle finished ({finish}) once its pair row is applied \
+             (below {ZONED_FROM} particles)"
         )
     } else {
         let order = if clumps {
