@@ -44,6 +44,9 @@ pub struct Builder<'s> {
     pub periodic: [bool; 3],
     /// Some `contact` line had an error (then missing pair laws are not reported).
     pub contact_failed: bool,
+    /// Clump mass properties integrated so far, by member list and density: templates
+    /// from one file differ only in scale, and the integration is the slow part of a load.
+    pub clump_props: Vec<(Vec<super::clump::Member>, Real, super::clump::MassProps)>,
 }
 
 /// A built scene and the warnings found on the way.
@@ -86,6 +89,7 @@ pub fn from_deck(
         timestep: None,
         skin: None,
         contact_failed: false,
+        clump_props: Vec::new(),
         periodic: [false; 3],
     };
     for cmd in &deck.commands {

@@ -88,6 +88,30 @@ pub struct MassProps {
 }
 
 impl MassProps {
+    /// The properties of the union scaled by `s` about the body origin: lengths times s,
+    /// areas s^2, volume and mass s^3, inertia s^5; frame, ratios and relative bounds
+    /// unchanged. Exact but for rounding (~1e-16 relative), far inside the bounds, and a
+    /// fraction of the cost of integrating the scaled union again.
+    pub fn scaled(&self, s: Real) -> MassProps {
+        let (s2, s3) = (s * s, s * s * s);
+        let s5 = s3 * s2;
+        MassProps {
+            volume: self.volume * s3,
+            volume_err_bound: self.volume_err_bound * s3,
+            mass: self.mass * s3,
+            com: self.com * s,
+            com_err_bound: self.com_err_bound * s,
+            inertia: self.inertia * s5,
+            inertia_err_bound: self.inertia_err_bound * s5,
+            principal_moments: self.principal_moments.map(|m| m * s5),
+            extents: self.extents.map(|e| e * s),
+            axis_lengths: self.axis_lengths.map(|e| e * s),
+            d_eq: self.d_eq * s,
+            surface_area: self.surface_area * s2,
+            ..self.clone()
+        }
+    }
+
     /// `members` re-expressed in the principal frame, centre of mass at the origin.
     pub fn to_principal(&self, members: &[Member]) -> Vec<Member> {
         members
@@ -218,7 +242,11 @@ fn disc_moments(d: &Disc) -> M2 {
 /// the exposed angle of each disc's circle is added to it.
 fn union_moments(discs: &[Disc], mut exposed: Option<&mut [Real]>) -> M2 {
     let n = discs.len();
-    let dist = |i: usize, j: usize| (discs[i].x - discs[j].x).hypot(discs[i].y - discs[j].y);
+    // Not `hypot`: its care against overflow is a fifth of a clump load at these scales.
+    let dist = |i: usize, j: usize| {
+        let (dx, dy) = (discs[i].x - discs[j].x, discs[i].y - discs[j].y);
+        (dx * dx + dy * dy).sqrt()
+    };
     // A disc inside another contributes no boundary; of identical discs the first is kept.
     let live: Vec<bool> = (0..n)
         .map(|i| {
@@ -232,6 +260,7 @@ fn union_moments(discs: &[Disc], mut exposed: Option<&mut [Real]>) -> M2 {
         .collect();
     let mut out = [0.0; 6];
     let mut cuts = Vec::with_capacity(2 * n);
+    let mut trig = Vec::with_capacity(2 * n + 1);
     for i in (0..n).filter(|&i| live[i]) {
         let Disc { x: a, y: b, r } = discs[i];
         cuts.clear();
@@ -253,6 +282,9 @@ fn union_moments(discs: &[Disc], mut exposed: Option<&mut [Real]>) -> M2 {
         }
         cuts.sort_by(Real::total_cmp);
         cuts.push(cuts[0] + 2.0 * PI);
+        // Each cut ends one arc and starts the next: its sine and cosine are taken once.
+        trig.clear();
+        trig.extend(cuts.iter().map(|t| t.sin_cos()));
         for k in 0..cuts.len() - 1 {
             let (t0, t1) = (cuts[k], cuts[k + 1]);
             let (sm, cm) = (0.5 * (t0 + t1)).sin_cos();
@@ -264,7 +296,10 @@ fn union_moments(discs: &[Disc], mut exposed: Option<&mut [Real]>) -> M2 {
                 }
             });
             if !buried {
-                add(&mut out, &arc_moments(&discs[i], t0, t1));
+                add(
+                    &mut out,
+                    &arc_moments(&discs[i], (t0, trig[k]), (t1, trig[k + 1])),
+                );
                 if let Some(e) = exposed.as_deref_mut() {
                     e[i] += t1 - t0;
                 }
@@ -276,11 +311,14 @@ fn union_moments(discs: &[Disc], mut exposed: Option<&mut [Real]>) -> M2 {
 
 /// Green's-theorem line integrals along the arc t0..t1 (counter-clockwise) of a circle:
 /// area = ∮x dy, ∫x = ∮x²/2 dy, ∫y = -∮y²/2 dx, ∫x² = ∮x³/3 dy, ∫y² = -∮y³/3 dx,
-/// ∫xy = ∮x²y/2 dy, with x = a + r cos t, y = b + r sin t.
-fn arc_moments(d: &Disc, t0: Real, t1: Real) -> M2 {
+/// ∫xy = ∮x²y/2 dy, with x = a + r cos t, y = b + r sin t. Each end comes with its
+/// `(sin, cos)`.
+fn arc_moments(
+    d: &Disc,
+    (t0, (s0, c0)): (Real, (Real, Real)),
+    (t1, (s1, c1)): (Real, (Real, Real)),
+) -> M2 {
     let Disc { x: a, y: b, r } = *d;
-    let (s0, c0) = t0.sin_cos();
-    let (s1, c1) = t1.sin_cos();
     let dt = t1 - t0;
     let sin2 = |s: Real, c: Real| 2.0 * s * c;
     let sin4 = |s: Real, c: Real| 2.0 * sin2(s, c) * (c * c - s * s);
@@ -1060,6 +1098,40 @@ mod tests {
         for k in 0..3 {
             assert!(rel(t.inertia[(k, k)], p.principal_moments[k]) < 1e-4);
         }
+    }
+
+    #[test]
+    fn clump_scaled_props_match_the_scaled_union_integrated() {
+        let a = asymmetric();
+        let s = 1.7;
+        let big: Vec<Member> = (a.iter())
+            .map(|m| Member {
+                pos: m.pos * s,
+                radius: m.radius * s,
+            })
+            .collect();
+        let (p, q) = (
+            mass_properties(&a, RHO, 1e-5).scaled(s),
+            mass_properties(&big, RHO, 1e-5),
+        );
+        println!(
+            "V {:.9e} vs {:.9e}, I {:?} vs {:?}",
+            p.volume, q.volume, p.principal_moments, q.principal_moments
+        );
+        assert!((p.volume - q.volume).abs() <= p.volume_err_bound + q.volume_err_bound);
+        assert!((p.mass - RHO * q.volume).abs() <= RHO * (p.volume_err_bound + q.volume_err_bound));
+        assert!((p.com - q.com).amax() <= p.com_err_bound + q.com_err_bound);
+        assert!((p.inertia - q.inertia).norm() <= p.inertia_err_bound + q.inertia_err_bound);
+        for k in 0..3 {
+            let (x, y) = (p.principal_moments[k], q.principal_moments[k]);
+            assert!((x - y).abs() <= p.inertia_err_bound + q.inertia_err_bound);
+            assert!(rel(p.extents[k], q.extents[k]) < 1e-12);
+            assert!(rel(p.axis_lengths[k], q.axis_lengths[k]) < 1e-12);
+        }
+        assert!((p.principal_axes - q.principal_axes).amax() < 1e-6);
+        assert!(rel(p.d_eq, q.d_eq) < 1e-5 && rel(p.surface_area, q.surface_area) < 1e-5);
+        assert!(rel(p.sphericity, q.sphericity) < 1e-5);
+        assert!(rel(p.inertia_rel_err_bound, q.inertia_rel_err_bound) < 0.5);
     }
 
     #[test]

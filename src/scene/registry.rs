@@ -569,7 +569,15 @@ fn finish_clump(b: &mut Builder, name: Spanned<String>, (mut members, material, 
         return;
     };
     let density = b.materials[mid as usize].density;
-    let raw = super::clump::mass_properties(&members, density, CLUMP_TOL);
+    let cached = (b.clump_props.iter()).find(|(m, d, _)| *d == density && *m == members);
+    let raw = match cached {
+        Some((.., p)) => p.clone(),
+        None => {
+            let p = super::clump::mass_properties(&members, density, CLUMP_TOL);
+            b.clump_props.push((members.clone(), density, p.clone()));
+            p
+        }
+    };
     let scale = match size {
         None => 1.0,
         Some((k, v)) => match k.as_str() {
@@ -578,19 +586,14 @@ fn finish_clump(b: &mut Builder, name: Spanned<String>, (mut members, material, 
             _ => v / raw.axis_lengths[0],
         },
     };
-    // Recomputed on the scaled spheres (rather than scaled by s^3, s^5) so that the frame,
-    // the moments and the reported bounds are those of the union actually simulated.
     let props = if scale == 1.0 {
         raw
     } else {
-        let m: Vec<_> = (members.iter())
-            .map(|m| super::clump::Member {
-                pos: m.pos * scale,
-                radius: m.radius * scale,
-            })
-            .collect();
-        members = m;
-        super::clump::mass_properties(&members, density, CLUMP_TOL)
+        for m in &mut members {
+            m.pos *= scale;
+            m.radius *= scale;
+        }
+        raw.scaled(scale)
     };
     let scaled = props.to_principal(&members);
     let sum_r3: Real = scaled.iter().map(|m| m.radius.powi(3)).sum();
