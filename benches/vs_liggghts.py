@@ -13,6 +13,12 @@ Scenes:
                           exports (LIGGGHTS runs their moving walls as meshes), whole runs timed
   clumps                  demdeck only: settled bed of 10-sphere gravel clumps (decks/bench/clumps.deck)
 
+Any other deck, with its variables overridden (a scene the list does not have):
+    python3 benches/vs_liggghts.py --deck decks/bench/mix.deck --set N=5000 --set L=0.12 --timed blocks
+  runs the deck and its LIGGGHTS export (`demdeck liggghts --set ...`) whole, settling included,
+  each repetition; `--timed blocks` times the last three run stages (a bench-shaped deck:
+  settle, warm-up, three blocks), `--timed all` (the default) every run stage.
+
 Bench decks settle first (not timed; demdeck settles once per scene and continues from that
 checkpoint, as LIGGGHTS from its restart file), then run a warm-up block and three timed blocks. Both
 codes run alternately (LIGGGHTS, demdeck, LIGGGHTS, demdeck, ...) for each thread/rank count.
@@ -143,13 +149,15 @@ def bed(scene, threads, reps, have_liggghts, sets=(), label=None):
     shutil.rmtree(work, ignore_errors=True)
 
 
-def deck_scene(scene, threads, reps, have_liggghts):
-    deck, timed = DECKS[scene]
-    work = tempfile.mkdtemp(prefix=f"demdeck-bench-{scene}-")
+def deck_scene(scene, threads, reps, have_liggghts, deck=None, timed=None, sets=()):
+    """A scene of DECKS, or (`deck`) any deck with `sets` applied, settling each repetition."""
+    if deck is None:
+        deck, timed = DECKS[scene]
+    work = tempfile.mkdtemp(prefix="demdeck-bench-")
     with_lg = have_liggghts and scene not in DEMDECK_ONLY
     if with_lg:
         lgdir = os.path.join(work, "liggghts")
-        run([DEMDECK, "liggghts", os.path.join(ROOT, deck), "-o", lgdir], ROOT)
+        run([DEMDECK, "liggghts", os.path.join(ROOT, deck), "-o", lgdir] + list(sets), ROOT)
     for t in threads:
         lg, dd, lrss, drss, s, n = [], [], 0, 0, None, 1
         for _ in range(reps):
@@ -157,8 +165,8 @@ def deck_scene(scene, threads, reps, have_liggghts):
                 out, rss = run(liggghts_cmd(t, ["-in", "in.liggghts", "-echo", "none"]), lgdir)
                 lg += loops(out, timed)
                 lrss = max(lrss, rss)
-            settled = os.path.join(work, "settled") if timed == "blocks" else None
-            rates, n, s, rss = demdeck(deck, t, os.path.join(work, f"dd{t}"), [], timed, settled)
+            settled = os.path.join(work, "settled") if timed == "blocks" and not sets and scene in DECKS else None
+            rates, n, s, rss = demdeck(deck, t, os.path.join(work, f"dd{t}"), list(sets), timed, settled)
             dd += rates
             drss = max(drss, rss)
         runs = [st for st in s["stages"] if st["kind"] == "run"]
@@ -173,7 +181,14 @@ def main():
     ap.add_argument("--reps", type=int, default=2)
     ap.add_argument("--threads", default="1,2")
     ap.add_argument("--features", action="store_true")
+    ap.add_argument("--deck", help="any deck instead of --scenes (path from the repository root or absolute)")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="override a variable of --deck (repeatable)")
+    ap.add_argument("--timed", choices=["all", "blocks"], default="all",
+                    help="with --deck: time every run stage, or the last three")
     a = ap.parse_args()
+    if a.set and not a.deck:
+        ap.error("--set needs --deck")
     threads = [int(t) for t in a.threads.split(",")]
     if not os.path.exists(DEMDECK):
         sys.exit("build first: cargo build --release")
@@ -184,6 +199,11 @@ def main():
     print(f"# demdeck vs LIGGGHTS 3.8.0 on {os.cpu_count()} cores ({cpu}); medians of timed blocks x {a.reps} repetitions\n")
     print("| scene (particles) | threads/ranks | LIGGGHTS p-steps/s | demdeck p-steps/s | ratio | steps timed | demdeck stages | peak RSS per particle demdeck / LIGGGHTS |")
     print("|---|---|---|---|---|---|---|---|")
+    if a.deck:
+        sets = [x for kv in a.set for x in ("--set", kv)]
+        label = " ".join([a.deck] + a.set)
+        deck_scene(label, threads, a.reps, have_liggghts, os.path.abspath(a.deck), a.timed, sets)
+        return
     for scene in a.scenes.split(","):
         if scene in BEDS:
             bed(scene, threads, a.reps, have_liggghts)
