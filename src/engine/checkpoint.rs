@@ -47,6 +47,7 @@ impl Engine<'_> {
             scene: _,
             plan: _,
             walls,
+            facets: _,
             any_moving: _,
             per: _,
             removal: _,

@@ -20,7 +20,7 @@ use super::lanes::{self, Batch};
 use super::neighbor::NeighborList;
 use super::periodic::Periodic;
 use super::state::State;
-use super::walls::{self, MeshSlot, WallGeom};
+use super::walls::{self, FacetRef, MeshSlot, WallGeom};
 use crate::math::{Real, Vec3};
 use crate::scene::plan::Plan;
 use rayon::prelude::*;
@@ -86,6 +86,8 @@ pub struct Pass<'a> {
     pub plan: &'a Plan,
     pub per: &'a Periodic,
     pub walls: &'a [WallGeom],
+    /// The live walls' facets in wall order ([`WallGeom::facets`]).
+    pub facets: &'a [FacetRef],
     pub gravity: Vec3,
     /// Wall-history slots per particle, mesh-history slots per particle.
     pub n_facets: usize,
@@ -557,23 +559,24 @@ fn finish<const T: bool, const R: bool>(
     let (x, r, tpl, inv_i) = (k.x[i], k.radius[i], k.template[i], k.inv_inertia[i]);
     let dt = c.plan.dt;
     let before = worst.count;
-    for (wi, wall) in c.walls.iter().enumerate() {
-        let Some(p) = c.plan.wall(tpl, wi).filter(|_| !wall.removed) else {
+    for fr in c.facets {
+        let h = &mut row[fr.slot];
+        let wall = &c.walls[fr.wall];
+        let (d, nrm) = wall.facet_of(fr, x);
+        if d >= r {
+            *h = Vec3::zeros();
+            continue;
+        }
+        // Looked up only for a touching facet: most facets are far from most particles.
+        // Without a law the wall is not there for this template (its history stays 0).
+        let Some(p) = c.plan.wall(tpl, fr.wall) else {
             continue;
         };
-        for s in 0..wall.n_facets() {
-            let h = &mut row[wall.facet0 + s];
-            let (d, nrm) = wall.facet(s, x);
-            if d >= r {
-                *h = Vec3::zeros();
-                continue;
-            }
-            let body = (x, *v, *w, r, inv_i);
-            let (fw, tw) = walls::wall_contact::<T, R>(p, wall, (d, nrm), body, h, c.hist_dt, dt);
-            *f += fw;
-            *t += tw;
-            worst.add(r - d, 2.0 * r, i);
-        }
+        let body = (x, *v, *w, r, inv_i);
+        let (fw, tw) = walls::wall_contact::<T, R>(p, wall, (d, nrm), body, h, c.hist_dt, dt);
+        *f += fw;
+        *t += tw;
+        worst.add(r - d, 2.0 * r, i);
     }
     if c.has_mesh {
         let body = (x, *v, *w, r, inv_i);

@@ -43,7 +43,7 @@ use crate::scene::plan::Plan;
 use crate::scene::{Aabb, Scene, TemplateId};
 use forces::SlotForce;
 use neighbor::NeighborList;
-use walls::{MESH_SLOTS, MeshSlot, WallGeom};
+use walls::{FacetRef, MESH_SLOTS, MeshSlot, WallGeom};
 
 /// Smallest number of particles per rayon task.
 const PAR_PARTICLES: usize = 512;
@@ -58,6 +58,8 @@ pub struct Engine<'a> {
     scene: &'a Scene,
     plan: &'a Plan,
     walls: Vec<WallGeom>,
+    /// The live walls' facets at their current pose, made at each force pass.
+    facets: Vec<FacetRef>,
     /// Some wall has motion laws (otherwise no pose is evaluated at all).
     any_moving: bool,
     per: Periodic,
@@ -130,6 +132,7 @@ impl<'a> Engine<'a> {
             plan,
             any_moving: walls.iter().any(|w| w.moving),
             walls,
+            facets: Vec::new(),
             per,
             removal: per.removal_box(),
             n_facets: facet0.max(1),

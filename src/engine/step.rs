@@ -2,6 +2,7 @@
 
 use super::forces::{self, Arrays, Pass};
 use super::state::permute;
+use super::walls::WallGeom;
 use super::{Engine, PAR_PARTICLES, guard, integrate, min_len};
 use crate::deck::Diagnostic;
 use crate::math::Real;
@@ -208,10 +209,12 @@ impl Engine<'_> {
         if self.any_moving {
             self.move_walls(time, v_time);
         }
+        WallGeom::facets(&self.walls, &mut self.facets);
         let pass = Pass {
             plan: self.plan,
             per: &self.per,
             walls: &self.walls,
+            facets: &self.facets,
             gravity: self.scene.gravity,
             n_facets: self.n_facets,
             mesh_slots: self.mesh_slots,

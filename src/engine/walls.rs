@@ -71,6 +71,16 @@ pub struct WallGeom {
     pub removed: bool,
 }
 
+/// Facet `k` of wall `wall`, at wall-history slot `slot` of a particle's row; a plane's
+/// point and normal at the wall's current pose.
+#[derive(Clone, Copy, Debug)]
+pub struct FacetRef {
+    pub wall: usize,
+    pub k: usize,
+    pub slot: usize,
+    pub plane: Option<(Vec3, Vec3)>,
+}
+
 // A scene has a handful of walls: size per wall does not matter, one indirection less does.
 #[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug)]
@@ -181,6 +191,35 @@ impl WallGeom {
         self.rot = *pose.rotation.matrix();
         self.trans = pose.apply(Vec3::zeros());
         self.pose = pose;
+    }
+
+    /// The facets of the live walls in wall order, into `out`: what a force pass visits
+    /// for every particle. A plane carries its geometry, so that the per-particle loop reads
+    /// one small record instead of the wall and its shape.
+    pub fn facets(walls: &[WallGeom], out: &mut Vec<FacetRef>) {
+        out.clear();
+        for (w, wall) in walls.iter().enumerate().filter(|(_, w)| !w.removed) {
+            let plane = match wall.shape {
+                Geom::Plane { p, n } => Some((p, n)),
+                _ => None,
+            };
+            out.extend((0..wall.n_facets()).map(|k| FacetRef {
+                wall: w,
+                k,
+                slot: wall.facet0 + k,
+                plane,
+            }));
+        }
+    }
+
+    /// Signed distance and normal of `f`'s facet (see [`WallGeom::facet`]).
+    #[inline(always)]
+    pub fn facet_of(&self, f: &FacetRef, x: Vec3) -> (Real, Vec3) {
+        match f.plane {
+            // The same arithmetic as `facet`.
+            Some((p, n)) => ((x - p).dot(&n), n),
+            None => self.facet(f.k, x),
+        }
     }
 
     pub fn n_facets(&self) -> usize {
