@@ -396,19 +396,25 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
     // Non-touching slots of later zones give nothing.
     z.cross.fill(SlotForce::default());
     let mut cur = Cursor::new(&z);
+    let zoned = !nl.cin.is_empty();
     while cur.done < n {
         cur.fill::<T, P>(c, &k, (v, w), &lists, &mut z, &mut batch);
         for i in cur.apply::<T, R>(c, &mut z, &mut batch, &mut pairs) {
-            let (fx, tx) = cross_terms(
-                z.cross,
-                &nl.cin[nl.cin0[i] as usize..nl.cin0[i + 1] as usize],
-            );
-            z.f[i] = fx + z.f[i];
-            z.t[i] = tx + z.t[i];
-            let rows = (
-                &mut a.wall_hist[i * nf..(i + 1) * nf],
-                &mut a.mesh_hist[i * ms..(i + 1) * ms],
-            );
+            // One zone has no cross entries (and adding their zero sum changes no bit).
+            if zoned {
+                let (fx, tx) = cross_terms(
+                    z.cross,
+                    &nl.cin[nl.cin0[i] as usize..nl.cin0[i + 1] as usize],
+                );
+                z.f[i] = fx + z.f[i];
+                z.t[i] = tx + z.t[i];
+            }
+            let mesh_row: &mut [MeshSlot] = if c.has_mesh {
+                &mut a.mesh_hist[i * ms..(i + 1) * ms]
+            } else {
+                &mut []
+            };
+            let rows = (&mut a.wall_hist[i * nf..(i + 1) * nf], mesh_row);
             let body = (&mut v[i], &mut w[i], &mut z.f[i], &mut z.t[i]);
             if finish::<T, R>(c, &k, i, body, rows, &mut a.wall_touch[i], &mut walls)
                 && bad.is_none()

@@ -60,7 +60,7 @@ pub fn initial(
                 *x += *v * dt;
                 *w += t * (h * ii);
                 if per.any {
-                    *xb += per.wrap(x);
+                    per.wrap_with(x, xb);
                 }
                 let p = *x;
                 // `|`, not `||`: a branch per axis would cost more than the compares.
@@ -88,7 +88,9 @@ pub fn kick(
     let h = 0.5 * dt;
     *v += *f * (h * inv_mass);
     *w += *t * (h * inv_inertia);
-    // `<=` is false for NaN, so a NaN velocity fails too.
+    // `<=` is false for NaN, so a NaN velocity fails too. c * 0 is 0 for a finite c and NaN
+    // otherwise; `&`, not `&&`: every particle takes this test, and branches cost more.
     const LIMIT2: Real = guard::MAX_SPEED * guard::MAX_SPEED;
-    !(x.iter().all(|c| c.is_finite()) && v.norm_squared() <= LIMIT2 && w.norm_squared().is_finite())
+    let finite = x[0] * 0.0 + x[1] * 0.0 + x[2] * 0.0 == 0.0;
+    !(finite & (v.norm_squared() <= LIMIT2) & w.norm_squared().is_finite())
 }

@@ -65,20 +65,27 @@ impl Periodic {
         d - k * T::splat(self.len[a])
     }
 
-    /// Wrap `x` into `[lo, hi)` along the periodic axes; returns the shift applied.
+    /// Wrap `x` into `[lo, hi)` along the periodic axes.
     #[inline(always)]
-    pub fn wrap(&self, x: &mut Vec3) -> Vec3 {
-        let old = *x;
+    pub fn wrap(&self, x: &mut Vec3) {
+        self.wrap_with(x, &mut Vec3::zeros());
+    }
+
+    /// Wrap `x` as [`Periodic::wrap`] and shift `with` by what `x` moved (only along the
+    /// axes that wrapped: the drift calls this for every particle, and most stay put).
+    #[inline(always)]
+    pub fn wrap_with(&self, x: &mut Vec3, with: &mut Vec3) {
         for a in 0..3 {
             if self.axes[a] && (x[a] < self.lo[a] || x[a] >= self.hi[a]) {
+                let old = x[a];
                 x[a] -= self.len[a] * ((x[a] - self.lo[a]) * self.inv[a]).floor();
                 // Rounding can land exactly on hi (e.g. x = lo - 1e-20).
                 if x[a] >= self.hi[a] {
                     x[a] = self.lo[a];
                 }
+                with[a] += x[a] - old;
             }
         }
-        *x - old
     }
 
     /// The box a particle may not leave: the domain, unbounded along periodic axes.
