@@ -59,13 +59,13 @@ LOOP = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps wi
 
 
 def run(cmd, cwd):
-    """Run `cmd` under /usr/bin/time; return (stdout, peak RSS in KiB)."""
+    """Run `cmd` under /usr/bin/time; return (stdout and stderr, peak RSS in KiB)."""
     p = subprocess.run(["/usr/bin/time", "-f", "MAXRSS %M"] + cmd, cwd=cwd,
                        capture_output=True, text=True)
     if p.returncode != 0:
         sys.exit(f"{' '.join(cmd)} failed:\n{p.stdout[-2000:]}\n{p.stderr[-2000:]}")
     rss = int(re.findall(r"MAXRSS (\d+)", p.stderr)[-1])
-    return p.stdout, rss
+    return p.stdout + p.stderr, rss
 
 
 def liggghts_cmd(ranks, args):
@@ -157,7 +157,11 @@ def deck_scene(scene, threads, reps, have_liggghts, deck=None, timed=None, sets=
     with_lg = have_liggghts and scene not in DEMDECK_ONLY
     if with_lg:
         lgdir = os.path.join(work, "liggghts")
-        run([DEMDECK, "liggghts", os.path.join(ROOT, deck), "-o", lgdir] + list(sets), ROOT)
+        out, _ = run([DEMDECK, "liggghts", os.path.join(ROOT, deck), "-o", lgdir] + list(sets), ROOT)
+        if "not comparable" in out:
+            # The export says its LIGGGHTS scene differs (clumps as single spheres).
+            print(f"{scene}: the LIGGGHTS export is not comparable (see `demdeck liggghts`); demdeck only")
+            with_lg = False
     for t in threads:
         lg, dd, lrss, drss, s, n = [], [], 0, 0, None, 1
         for _ in range(reps):
