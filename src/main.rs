@@ -88,8 +88,22 @@ enum Command {
     Help { topic: Option<String> },
 }
 
+/// `demdeck help | head` ends quietly, as other Unix tools do, instead of panicking in
+/// `println!` once the reader is gone. Only for the commands that just print: a run keeps
+/// the default, so that its files are closed properly whatever happens to its terminal.
+fn quiet_on_closed_pipe() {
+    #[cfg(unix)]
+    // SAFETY: set before any thread starts; SIG_DFL is a valid disposition for SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if matches!(cli.command, Command::Help { .. } | Command::Check { .. }) {
+        quiet_on_closed_pipe();
+    }
     match cli.command {
         Command::Help { topic } => help(topic.as_deref()),
         Command::Validate { cases, root, reuse } => validate(cases, root, reuse),

@@ -165,3 +165,18 @@ fn help_prints_syntax_example_and_defaults_for_every_command() {
     let out = demdeck().args(["help", "contactt"]).output().unwrap();
     assert!(String::from_utf8_lossy(&out.stderr).contains("did you mean `contact`?"));
 }
+
+#[test]
+fn help_into_a_closed_pipe_ends_without_a_panic() {
+    // The reader is gone before demdeck writes (it takes milliseconds to start).
+    let mut child = demdeck()
+        .arg("help")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "stderr: {err}");
+}
