@@ -562,13 +562,17 @@ fn finish<const T: bool, const R: bool>(
     touch: &mut bool,
     worst: &mut Worst,
 ) -> bool {
-    let (x, r, tpl, inv_i) = (k.x[i], k.radius[i], k.template[i], k.inv_inertia[i]);
+    // x by reference: a copy of the 24-byte Vec3 went through the stack in pieces that the
+    // next load straddled, a store-forwarding stall per particle (a fifth of a contact-free
+    // pass).
+    let x = &k.x[i];
+    let (r, tpl, inv_i) = (k.radius[i], k.template[i], k.inv_inertia[i]);
     let dt = c.plan.dt;
     let before = worst.count;
     for fr in c.facets {
         let h = &mut row[fr.slot];
         let wall = &c.walls[fr.wall];
-        let (d, nrm) = wall.facet_of(fr, x);
+        let (d, nrm) = wall.facet_of(fr, *x);
         if d >= r {
             *h = Vec3::zeros();
             continue;
@@ -578,15 +582,15 @@ fn finish<const T: bool, const R: bool>(
         let Some(p) = c.plan.wall(tpl, fr.wall) else {
             continue;
         };
-        let body = (x, *v, *w, r, inv_i);
+        let body = (*x, *v, *w, r, inv_i);
         let (fw, tw) = walls::wall_contact::<T, R>(p, wall, (d, nrm), body, h, c.hist_dt, dt);
         *f += fw;
         *t += tw;
         worst.add(r - d, 2.0 * r, i);
     }
     if c.has_mesh {
-        let body = (x, *v, *w, r, inv_i);
-        walls::mesh_pass(c.walls, c.plan, tpl, x, r, mesh_row, |_, p, wall, m, h| {
+        let body = (*x, *v, *w, r, inv_i);
+        walls::mesh_pass(c.walls, c.plan, tpl, *x, r, mesh_row, |_, p, wall, m, h| {
             let contact = (r - m.overlap, m.normal);
             let (fw, tw) = walls::wall_contact::<T, R>(p, wall, contact, body, h, c.hist_dt, dt);
             *f += fw;
@@ -596,5 +600,5 @@ fn finish<const T: bool, const R: bool>(
     }
     *touch = worst.count > before;
     *f += k.mass[i] * c.gravity;
-    c.kick && integrate::kick(&x, (v, w), (f, t), (k.inv_mass[i], inv_i), dt)
+    c.kick && integrate::kick(x, (v, w), (f, t), (k.inv_mass[i], inv_i), dt)
 }

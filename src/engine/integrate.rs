@@ -86,11 +86,13 @@ pub fn kick(
     dt: Real,
 ) -> bool {
     let h = 0.5 * dt;
-    *v += *f * (h * inv_mass);
-    *w += *t * (h * inv_inertia);
+    // The guard reads the kicked values from registers: reloaded from the stores just made,
+    // they cost a store-forwarding stall per particle (a 16-byte load over two stores).
+    let (nv, nw) = (*v + *f * (h * inv_mass), *w + *t * (h * inv_inertia));
+    (*v, *w) = (nv, nw);
     // `<=` is false for NaN, so a NaN velocity fails too. c * 0 is 0 for a finite c and NaN
     // otherwise; `&`, not `&&`: every particle takes this test, and branches cost more.
     const LIMIT2: Real = guard::MAX_SPEED * guard::MAX_SPEED;
     let finite = x[0] * 0.0 + x[1] * 0.0 + x[2] * 0.0 == 0.0;
-    !(finite & (v.norm_squared() <= LIMIT2) & w.norm_squared().is_finite())
+    !(finite & (nv.norm_squared() <= LIMIT2) & nw.norm_squared().is_finite())
 }
