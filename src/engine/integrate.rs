@@ -56,13 +56,15 @@ pub fn initial(
             for (((x, v), (w, xb)), ((f, t), (im, ii))) in
                 x.iter_mut().zip(v).zip(w.iter_mut().zip(xb)).zip(kicks)
             {
-                *v += f * (h * im);
-                *x += *v * dt;
+                // Worked on in registers and stored once (reloading what was just stored
+                // costs a store-to-load forward per particle).
+                let nv = *v + f * (h * im);
+                let mut p = *x + nv * dt;
                 *w += t * (h * ii);
                 if per.any {
-                    per.wrap_with(x, xb);
+                    per.wrap_with(&mut p, xb);
                 }
-                let p = *x;
+                (*v, *x) = (nv, p);
                 // `|`, not `||`: a branch per axis would cost more than the compares.
                 let outside = (0..3).fold(false, |o, a| {
                     o | (p[a] < removal.lo[a]) | (p[a] > removal.hi[a])
