@@ -2,7 +2,7 @@
 """Side-by-side throughput: demdeck and LIGGGHTS on the same scenes, in one run.
 
     python3 benches/vs_liggghts.py [--scenes bed2k,bed20k,mix,drum,plate,clumps] [--reps 2]
-                                   [--threads 1,2] [--features]
+                                   [--threads 1,2] [--features] [--keep DIR]
 
 Scenes:
   bed2k, bed20k, bed100k  settled beds of 5 mm POM, periodic x y (decks/bench/bed.deck; the
@@ -20,7 +20,8 @@ Any other deck, with its variables overridden (a scene the list does not have):
   settle, warm-up, three blocks), `--timed all` (the default) every run stage.
 
 Bench decks settle first (not timed; demdeck settles once per scene and continues from that
-checkpoint, as LIGGGHTS from its restart file), then run a warm-up block and three timed blocks. Both
+checkpoint, as LIGGGHTS from its restart file; with `--keep DIR` both stay in DIR/SCENE and a
+later invocation reuses them: the 100,000 bed takes most of an hour to settle), then run a warm-up block and three timed blocks. Both
 codes run alternately (LIGGGHTS, demdeck, LIGGGHTS, demdeck, ...) for each thread/rank count.
 Printed per scene and thread count: particle-steps per second of each code (median over
 timed blocks and repetitions), their ratio, the steps timed, demdeck's time per engine
@@ -123,12 +124,17 @@ def row(scene, t, lg, dd, steps, stages, dmem, lmem):
           flush=True)
 
 
-def bed(scene, threads, reps, have_liggghts, sets=(), label=None):
+def bed(scene, threads, reps, have_liggghts, sets=(), label=None, keep=None):
+    """With `keep`: the settled states stay in keep/scene and later invocations reuse them."""
     n, box, hins, tset, nt = BEDS[scene]
-    work = tempfile.mkdtemp(prefix=f"demdeck-bench-{scene}-")
+    if keep:
+        work = os.path.join(os.path.abspath(keep), scene)
+        os.makedirs(work, exist_ok=True)
+    else:
+        work = tempfile.mkdtemp(prefix=f"demdeck-bench-{scene}-")
     for f in ("in.settle", "in.bench", "material.in"):
         shutil.copy(os.path.join(ROOT, "benches", "liggghts", f), work)
-    if have_liggghts:
+    if have_liggghts and not os.path.exists(os.path.join(work, f"bed_{scene}.restart")):
         run(liggghts_cmd(1, ["-in", "in.settle", "-var", "N", str(n), "-var", "L", str(box), "-var", "HINS",
                             str(hins), "-var", "DTS", "5e-6", "-var", "NSET", str(round(tset / 5e-6)),
                             "-var", "TAG", scene]), work)
@@ -146,7 +152,8 @@ def bed(scene, threads, reps, have_liggghts, sets=(), label=None):
             dd += rates
             drss = max(drss, rss)
         row(label or f"{scene} ({n})", t, lg, dd, f"3 x {nt}", stages_of(s), drss * 1024 / n, lrss * 1024 / n)
-    shutil.rmtree(work, ignore_errors=True)
+    if not keep:
+        shutil.rmtree(work, ignore_errors=True)
 
 
 def deck_scene(scene, threads, reps, have_liggghts, deck=None, timed=None, sets=()):
@@ -188,6 +195,8 @@ def main():
     ap.add_argument("--deck", help="any deck instead of --scenes (path from the repository root or absolute)")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="override a variable of --deck (repeatable)")
+    ap.add_argument("--keep", metavar="DIR",
+                    help="keep the beds' settled states in DIR/SCENE and reuse them in later invocations")
     ap.add_argument("--timed", choices=["all", "blocks"], default="all",
                     help="with --deck: time every run stage, or the last three")
     a = ap.parse_args()
@@ -210,7 +219,7 @@ def main():
         return
     for scene in a.scenes.split(","):
         if scene in BEDS:
-            bed(scene, threads, a.reps, have_liggghts)
+            bed(scene, threads, a.reps, have_liggghts, keep=a.keep)
         else:
             deck_scene(scene, threads, a.reps, have_liggghts)
     if a.features:

@@ -13,7 +13,7 @@ fn pour(
     threads: usize,
     count: usize,
     steps: usize,
-) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64, usize) {
+) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64, usize, usize) {
     let mut b = SceneBuilder::new();
     let pom = b.material("pom", POM_DENSITY);
     let steel = b.material("steel", 7850.0);
@@ -65,16 +65,17 @@ fn pour(
             contacts += e.contact_count();
         }
         let (x, v, w, passes) = trajectory(&e);
-        (x, v, w, passes, contacts)
+        (x, v, w, passes, contacts, e.force_zones())
     })
 }
 
 /// 1 and 2 threads, bit for bit; the 2-thread run must split `passes` passes per step
 /// across threads (from `ZONED_FROM` particles the first half-kick and the two zoned force
 /// passes; none below, exactly).
-fn same_with_one_and_two_threads(count: usize, steps: usize, passes: u64) {
-    let (x1, v1, w1, p1, c1) = pour(1, count, steps);
-    let (x2, v2, w2, p2, c2) = pour(2, count, steps);
+fn same_with_one_and_two_threads(count: usize, steps: usize, passes: u64, zones: usize) {
+    let (x1, v1, w1, p1, c1, z1) = pour(1, count, steps);
+    let (x2, v2, w2, p2, c2, z2) = pour(2, count, steps);
+    assert_eq!((z1, z2), (zones, zones), "zones of the force pass");
     println!(
         "{} particles, {c1} contact-steps; parallel passes: {p1} (1 thread), {p2} (2 threads)",
         x1.len()
@@ -104,7 +105,7 @@ fn same_with_one_and_two_threads(count: usize, steps: usize, passes: u64) {
 /// Below `ZONED_FROM` particles nothing is split (an idle worker only slows the main one).
 #[test]
 fn small_scenes_run_on_one_thread_whatever_the_thread_count() {
-    same_with_one_and_two_threads(demdeck::engine::neighbor::ZONED_FROM - 100, 4000, 0);
+    same_with_one_and_two_threads(demdeck::engine::neighbor::ZONED_FROM - 100, 4000, 0, 1);
 }
 
 /// From `ZONED_FROM` particles the rows are re-sorted at every neighbour build and the
@@ -114,7 +115,7 @@ fn reordered_zoned_scenes_are_bit_identical_with_one_and_two_threads() {
     use demdeck::engine::neighbor::{ZONED_FROM, ZONES, zone_count};
     assert_eq!(demdeck::engine::REORDER_FROM, ZONED_FROM);
     assert_eq!(zone_count(2000), 2);
-    same_with_one_and_two_threads(2000, 3000, 3);
+    same_with_one_and_two_threads(2000, 3000, 3, 2);
     assert_eq!(zone_count(4 * ZONED_FROM + 500), ZONES);
-    same_with_one_and_two_threads(4 * ZONED_FROM + 500, 600, 3);
+    same_with_one_and_two_threads(4 * ZONED_FROM + 500, 600, 3, ZONES);
 }

@@ -13,7 +13,8 @@
 //! a fixed number of zones of consecutive indices. Pass 1 runs the zones in parallel as
 //! above, except that the j-side terms of pairs reaching into a later zone go to a cross
 //! buffer; pass 2 per particle adds its cross terms (in slot order) and finishes it. The
-//! zones depend on the particle count only, so any thread count gives the same bits.
+//! zones depend on the particle count and the lists only, so any thread count gives the
+//! same bits.
 
 use super::integrate;
 use super::lanes::{self, Batch};

@@ -296,6 +296,10 @@ impl<'a> Engine<'a> {
     pub fn contact_count(&self) -> usize {
         self.contacts
     }
+    /// Zones of the force pass at the last neighbour build (1: not zoned).
+    pub fn force_zones(&self) -> usize {
+        self.nl.zones.len().saturating_sub(1).max(1)
+    }
     /// Whether particle `i` (an index) touched a wall at the last force evaluation.
     pub fn touches_wall(&self, i: usize) -> bool {
         self.wall_touch[i]

@@ -12,15 +12,21 @@ use rayon::prelude::*;
 
 /// Particles per parallel block of the list build.
 const BLOCK: usize = 256;
-/// From this many particles the force pass runs zoned (see `forces.rs`), in
-/// [`zone_count`] zones: a number fixed by the particle count, so that the sums do not
-/// depend on the thread count. Below it nothing is split across threads (see
-/// `engine::min_len`).
+/// From this many particles the force pass runs zoned (see `forces.rs`), in at most
+/// [`zone_count`] zones: a number fixed by the particle count and the lists, never by the
+/// thread count, so that the sums do not depend on it. Below it nothing is split across
+/// threads (see `engine::min_len`).
 pub const ZONED_FROM: usize = 1024;
 pub const ZONES: usize = 4;
+/// [`ZONES`] zones only while at most this share of the slots crosses them, else two. A
+/// cross slot costs more than one inside a zone (its j-side goes through a buffer): a 4,400
+/// bed, 16 cells across, ran 3-8 % faster at one thread in two zones (6 % of its slots
+/// crossing) than in four (12 %); a 20,000 bed's four zones (5.5 %) ran level with two.
+pub const CROSS_SHARE: f64 = 0.1;
 
-/// Zones of a scene of `n` particles: none below [`ZONED_FROM`], two below four times that
-/// (enough for two threads, with half the cross-zone terms of four), then [`ZONES`].
+/// The most zones of a scene of `n` particles: none below [`ZONED_FROM`], two below four
+/// times that (enough for two threads, with half the cross-zone terms of four), then
+/// [`ZONES`] if few enough slots cross them ([`CROSS_SHARE`]).
 pub fn zone_count(n: usize) -> usize {
     match n {
         n if n < ZONED_FROM => 1,
@@ -322,9 +328,24 @@ impl NeighborList {
         }
     }
 
-    /// Split the particles into zones and index the slots that cross them.
+    /// Split the particles into zones, two if too many slots would cross [`ZONES`], and
+    /// index the slots that cross them.
     fn zone(&mut self, n: usize) {
         let nz = zone_count(n);
+        self.split_zones(n, nz);
+        if nz > 2 && self.cross0[n] as f64 > CROSS_SHARE * self.pj.len() as f64 {
+            self.split_zones(n, 2);
+        }
+        // The cross entries in order, keyed by their target particle.
+        let targets: Vec<u32> = (0..n)
+            .flat_map(|i| &self.pj[self.split[i] as usize..self.start[i + 1] as usize])
+            .copied()
+            .collect();
+        counting_sort(&targets, n, &mut self.cin0, &mut self.cin);
+    }
+
+    /// `nz` zones of consecutive particles, each row split at its first cross slot.
+    fn split_zones(&mut self, n: usize, nz: usize) {
         self.zones.clear();
         self.zones.extend((0..=nz).map(|z| (z * n / nz) as u32));
         self.split.clear();
@@ -340,12 +361,6 @@ impl NeighborList {
                 self.cross0.push(self.cross0[i] + cross);
             }
         }
-        // The cross entries in order, keyed by their target particle.
-        let targets: Vec<u32> = (0..n)
-            .flat_map(|i| &self.pj[self.split[i] as usize..self.start[i + 1] as usize])
-            .copied()
-            .collect();
-        counting_sort(&targets, n, &mut self.cin0, &mut self.cin);
     }
 }
 
@@ -478,6 +493,44 @@ mod tests {
         assert!(flipped > 100, "only {flipped} pairs changed order");
     }
 
+    /// Four zones where few slots cross them, two where a share above [`CROSS_SHARE`] would.
+    #[test]
+    fn zones_are_four_only_while_few_slots_cross_them() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let n = 5000;
+        let (r, t, skin) = (vec![0.004; n], vec![0; n], 0.001);
+        // Slabs along x of width w: the cross share of four zones grows as w shrinks.
+        for (width, zones) in [(1.0, 4), (0.06, 2)] {
+            let mut x: Vec<Vec3> = (0..n)
+                .map(|_| {
+                    Vec3::new(
+                        width * rng.random::<Real>(),
+                        rng.random(),
+                        0.02 * rng.random::<Real>(),
+                    )
+                })
+                .collect();
+            x.sort_by(|a, b| a.x.total_cmp(&b.x));
+            let mut nl = NeighborList::default();
+            nl.rebuild(&x, &r, &t, &plan(), skin, None, &open(), None);
+            let quarter = |i: u32| 4 * i as usize / n;
+            let crossing = (nl.pi.iter().zip(&nl.pj))
+                .filter(|&(&i, &j)| quarter(i) != quarter(j))
+                .count();
+            let share = crossing as f64 / nl.n_pairs() as f64;
+            assert_eq!(
+                nl.zones.len() - 1,
+                zones,
+                "width {width}: four zones' cross share {share}"
+            );
+            assert_eq!(
+                zones == 4,
+                share <= CROSS_SHARE,
+                "width {width}: share {share}"
+            );
+        }
+    }
+
     #[test]
     fn lists_match_brute_force_and_carry_history_through_removal() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
@@ -505,7 +558,8 @@ mod tests {
             got, expected,
             "half lists must hold exactly the pairs within the cutoff"
         );
-        assert_eq!(nl.zones, [0, 1250, 2500, 3750, 5000].map(|z| z as u32));
+        // In random order most slots would cross four zones: two.
+        assert_eq!(nl.zones, [0, 2500, 5000].map(|z| z as u32));
         let mut crossing = 0;
         for i in 0..n {
             let zone = |p: usize| nl.zones.partition_point(|&z| z as usize <= p);

@@ -453,7 +453,7 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
 
 /// The force pass `spheres` particles get (see `engine/forces.rs`), in words.
 fn force_pass(spheres: usize, clumps: bool) -> String {
-    use crate::engine::neighbor::{ZONED_FROM, zone_count};
+    use crate::engine::neighbor::{CROSS_SHARE, ZONED_FROM, zone_count};
     let finish = if clumps {
         "walls and gravity, then the bodies sum their members and kick"
     } else {
@@ -471,10 +471,16 @@ fn force_pass(spheres: usize, clumps: bool) -> String {
         } else {
             "particles kept in grid-cell order (re-sorted at each neighbour build)"
         };
+        let zones = match zone_count(spheres) {
+            2 => "2 zones".to_string(),
+            z => format!(
+                "{z} zones (2 while over {:.0} % of the pair slots would cross {z})",
+                100.0 * CROSS_SHARE
+            ),
+        };
         format!(
-            "zoned: {order}; {} zones run in parallel with --threads > 1, else one \
-             sequential pass, the same numbers either way ({finish})",
-            zone_count(spheres)
+            "zoned: {order}; {zones} run in parallel with --threads > 1, else one \
+             sequential pass, the same numbers either way ({finish})"
         )
     }
 }
