@@ -8,6 +8,7 @@
 // and returned only on failure paths, so boxing it would buy nothing.
 #![allow(clippy::result_large_err)]
 
+pub mod console;
 pub mod deck;
 pub mod engine;
 pub mod liggghts;

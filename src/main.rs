@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand};
 use demdeck::deck::{Diagnostics, SourceMap};
 use demdeck::run::{self, Progress, RunError, RunOptions};
 use demdeck::scene::{self, check, plan::Plan, registry};
+use demdeck::{err, errln, outln};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -192,10 +193,10 @@ fn main() -> ExitCode {
                 Ok(summary) => {
                     let path = out.join("summary.json");
                     if let Err(e) = summary.write(&path) {
-                        eprintln!("error: cannot write {}: {e}", path.display());
+                        errln!("error: cannot write {}: {e}", path.display());
                         return ExitCode::FAILURE;
                     }
-                    println!(
+                    outln!(
                         "{}: {} particles, {} steps, {:.4} s simulated in {:.2} s wall time",
                         deck.display(),
                         summary.particles,
@@ -205,15 +206,15 @@ fn main() -> ExitCode {
                     );
                     for (name, m) in &summary.measures {
                         if let Some(v) = m.value {
-                            println!("  {name:<18} {v:.6e} {}", m.unit);
+                            outln!("  {name:<18} {v:.6e} {}", m.unit);
                         }
                     }
-                    println!("  summary: {}", path.display());
+                    outln!("  summary: {}", path.display());
                     for w in &summary.warnings {
-                        eprintln!("warning: {w}");
+                        errln!("warning: {w}");
                     }
                     if summary.interrupted {
-                        eprintln!(
+                        errln!(
                             "interrupted at t = {:.6} s: outputs written, summary marked `interrupted`",
                             summary.sim_time_s
                         );
@@ -224,7 +225,7 @@ fn main() -> ExitCode {
                                     false => format!(" --set {s}"),
                                 })
                                 .collect();
-                            eprintln!(
+                            errln!(
                                 "checkpoint written; continue with: demdeck run {}{sets} --out {} --restart {}",
                                 deck.display(),
                                 out.display(),
@@ -237,15 +238,15 @@ fn main() -> ExitCode {
                 }
                 Err(RunError::Deck(d)) => bad_deck(&d, &sources),
                 Err(RunError::Unstable(d)) => {
-                    eprint!("{}", d.render(&sources, std::io::stderr().is_terminal()));
+                    err!("{}", d.render(&sources, std::io::stderr().is_terminal()));
                     ExitCode::from(EXIT_UNSTABLE)
                 }
                 Err(RunError::Restart(d)) => {
-                    eprint!("{}", d.render(&sources, std::io::stderr().is_terminal()));
+                    err!("{}", d.render(&sources, std::io::stderr().is_terminal()));
                     ExitCode::from(EXIT_BAD_DECK)
                 }
                 Err(RunError::Output(e)) => {
-                    eprintln!("error: {e}");
+                    errln!("error: {e}");
                     ExitCode::FAILURE
                 }
             }
@@ -338,14 +339,14 @@ fn default_out(deck: &Path) -> PathBuf {
 
 fn print_diags(d: &Diagnostics, sources: &SourceMap) {
     if !d.0.is_empty() {
-        eprint!("{}", d.render(sources, std::io::stderr().is_terminal()));
+        err!("{}", d.render(sources, std::io::stderr().is_terminal()));
     }
 }
 
 fn bad_deck(d: &Diagnostics, sources: &SourceMap) -> ExitCode {
     print_diags(d, sources);
     let n = d.errors().count();
-    eprintln!("{n} error{} in the deck", if n == 1 { "" } else { "s" });
+    errln!("{n} error{} in the deck", if n == 1 { "" } else { "s" });
     ExitCode::from(EXIT_BAD_DECK)
 }
 

@@ -240,7 +240,7 @@ impl<'a> Driver<'a> {
                     r.next = ck.next_checkpoint;
                 }
                 if opts.progress != Progress::Quiet {
-                    eprintln!(
+                    crate::errln!(
                         "continuing from the checkpoint at t = {:.6} s (step {})",
                         eng.time(),
                         eng.steps()
@@ -506,7 +506,7 @@ impl<'a> Driver<'a> {
             }
             (None, Progress::Log) if self.last_log.elapsed().as_secs_f64() > 10.0 => {
                 self.last_log = Instant::now();
-                eprintln!("[{:5.1} %] {msg}", 100.0 * frac);
+                crate::errln!("[{:5.1} %] {msg}", 100.0 * frac);
             }
             _ => {}
         }
@@ -574,7 +574,7 @@ fn plot_series(measures: &IndexMap<String, MeasureSummary>, dir: &Path) {
         };
         let path = dir.join(format!("{name}.png"));
         if let Err(e) = crate::output::plot::series_png(&path, name, "time (s)", &label, &points) {
-            eprintln!("warning: {e}");
+            crate::errln!("warning: {e}");
         }
     }
 }

@@ -180,3 +180,26 @@ fn help_into_a_closed_pipe_ends_without_a_panic() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!err.contains("panicked"), "stderr: {err}");
 }
+
+/// A run whose stdout and stderr readers are gone still finishes: its files are written, its
+/// exit status is success and nothing panics (`demdeck run deck 2>&1 | head` must not cost
+/// the run).
+#[test]
+fn a_run_into_closed_pipes_still_writes_its_outputs() {
+    let out = tmp("closed-pipes");
+    let mut child = demdeck()
+        .args(["run", "decks/drop.deck", "--out"])
+        .arg(&out)
+        .current_dir(root())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    drop(child.stderr.take());
+    let status = child.wait().unwrap();
+    assert!(status.success(), "exit status {status}");
+    let s = summary(&out);
+    assert!(s["steps"].as_u64().unwrap() > 0);
+    assert!(out.join("drop.h5").exists());
+}
