@@ -60,8 +60,34 @@ impl From<OutputError> for RunError {
     }
 }
 
-/// The study keeps overlaps below 0.5 % of the diameter (paper-notes.md).
+/// The study keeps overlaps in its beds below 0.5 % of the diameter (paper-notes.md).
 const STUDY_MAX_OVERLAP: Real = 0.005;
+/// A peak above this during a run warns: impacts overlap more than a bed at rest (the
+/// study's own 0.99 m/s drop peaks at 0.545 %, with k_n 1e5 N/m), so the bed's 0.5 % would
+/// warn on the study's settings.
+const PEAK_OVERLAP: Real = 0.01;
+
+/// What the overlaps of a run tell the user: at its end (`last`, a bed at rest or in
+/// steady flow) against the study's 0.5 %, at any step (`peak`) against 1 %.
+fn overlap_warnings(last: Option<Real>, peak: Option<Real>) -> Vec<String> {
+    let mut w = Vec::new();
+    if let Some(last) = last.filter(|&l| l > STUDY_MAX_OVERLAP) {
+        w.push(format!(
+            "the run ends with overlaps of {:.3} % of the particle diameter, above the study's \
+             0.5 % for a bed: raise kn or check the loads (a heavy bed, a lid)",
+            100.0 * last
+        ));
+    }
+    if let Some(peak) = peak.filter(|&p| p > PEAK_OVERLAP) {
+        w.push(format!(
+            "an overlap reached {:.3} % of the particle diameter during the run, above 1 % \
+             (impacts at the study's settings stay near 0.5 %): raise kn or lower the impact \
+             speeds",
+            100.0 * peak
+        ));
+    }
+    w
+}
 
 /// Speed below which particles count as at rest for `run until rest` without `kinetic`, m/s.
 const REST_SPEED: Real = 1e-3;
@@ -518,16 +544,8 @@ impl<'a> Driver<'a> {
             measures.extend(p.finish(&self.eng, self.scene));
         }
         plot_series(&measures, &self.opts.out_dir);
-        let mut warnings = Vec::new();
-        if let Some(peak) = measures.get("max_overlap_ratio").and_then(|m| m.max)
-            && peak > STUDY_MAX_OVERLAP
-        {
-            warnings.push(format!(
-                "the largest overlap reached {:.3} % of the particle diameter, above the study's 0.5 %: \
-                 raise kn or check the loads (a heavy bed, fast impacts)",
-                100.0 * peak
-            ));
-        }
+        let overlap = measures.get("max_overlap_ratio");
+        let warnings = overlap_warnings(overlap.and_then(|m| m.value), overlap.and_then(|m| m.max));
         Summary {
             deck: self.scene.deck_path.clone(),
             title: self.scene.title.clone(),
@@ -591,4 +609,29 @@ fn timings(c: &crate::engine::Counters) -> IndexMap<String, f64> {
     .into_iter()
     .map(|(k, d)| (k.to_string(), d.as_secs_f64()))
     .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::overlap_warnings;
+
+    #[test]
+    fn overlaps_warn_at_rest_above_half_a_percent_and_in_impacts_above_one() {
+        // The study's drop: 0.545 % at impact, nothing in contact at the end.
+        assert!(overlap_warnings(Some(0.0), Some(0.00545)).is_empty());
+        assert!(overlap_warnings(None, None).is_empty());
+        let rest = overlap_warnings(Some(0.006), Some(0.006));
+        assert_eq!(rest.len(), 1);
+        assert!(
+            rest[0].starts_with("the run ends with overlaps of 0.600 %"),
+            "{rest:?}"
+        );
+        let impact = overlap_warnings(Some(0.0001), Some(0.055));
+        assert_eq!(impact.len(), 1);
+        assert!(
+            impact[0].starts_with("an overlap reached 5.500 %"),
+            "{impact:?}"
+        );
+        assert_eq!(overlap_warnings(Some(0.02), Some(0.03)).len(), 2);
+    }
 }

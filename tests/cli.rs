@@ -54,6 +54,10 @@ fn drop_deck_rebound_ratio_equals_restitution() {
     );
     assert_eq!(s["particles"], 1);
     assert!(out.join("drop.h5").exists() && out.join("drop.xdmf").exists());
+    // The study's own impact peaks at 0.545 % of the diameter: no overlap warning.
+    let peak = s["measures"]["max_overlap_ratio"]["max"].as_f64().unwrap();
+    assert!(peak > 0.005 && peak < 0.006, "peak overlap {peak}");
+    assert_eq!(s["warnings"], serde_json::json!([]), "{}", s["warnings"]);
 }
 
 #[test]

@@ -97,7 +97,7 @@ fn soft_contact_stops_with_a_stiffness_diagnostic_when_the_overlap_passes_10_per
 }
 
 #[test]
-fn soft_contact_overlap_above_half_a_percent_warns_without_stopping() {
+fn soft_contact_overlap_above_one_percent_warns_without_stopping() {
     // The drop deck with k_n 1e3 N/m: peak overlap 5.5 % of the diameter at 0.99 m/s.
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = std::env::temp_dir().join(format!("demdeck-stress-soft-{}", std::process::id()));
@@ -117,7 +117,7 @@ fn soft_contact_overlap_above_half_a_percent_warns_without_stopping() {
     let err = String::from_utf8_lossy(&o.stderr);
     println!("{err}");
     assert_eq!(o.status.code(), Some(0), "{err}");
-    assert!(err.contains("above the study's 0.5 %"), "{err}");
+    assert!(err.contains("during the run, above 1 %"), "{err}");
 }
 
 #[test]
