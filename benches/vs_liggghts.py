@@ -20,9 +20,9 @@ Any other deck, with its variables overridden (a scene the list does not have):
   settle, warm-up, three blocks), `--timed all` (the default) every run stage.
 
 Bench decks settle first (not timed; demdeck settles once per scene and continues from that
-checkpoint, as LIGGGHTS from its restart file; with `--keep DIR` both stay in DIR/SCENE and a
-later invocation reuses them: the 100,000 bed takes most of an hour to settle), then run a warm-up block and three timed blocks. Both
-codes run alternately (LIGGGHTS, demdeck, LIGGGHTS, demdeck, ...) for each thread/rank count.
+checkpoint, as LIGGGHTS from its restart file; with `--keep DIR` the beds' settled states
+stay in DIR/SCENE and a later invocation reuses them: the 100,000 bed takes most of an hour
+to settle), then run a warm-up block and three timed blocks. Both codes run alternately (LIGGGHTS, demdeck, LIGGGHTS, demdeck, ...) for each thread/rank count.
 Printed per scene and thread count: particle-steps per second of each code (median over
 timed blocks and repetitions), their ratio, the steps timed, demdeck's time per engine
 stage, and peak memory (RSS) per particle. `--features` also runs bed2k in demdeck with
@@ -196,7 +196,8 @@ def main():
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="override a variable of --deck (repeatable)")
     ap.add_argument("--keep", metavar="DIR",
-                    help="keep the beds' settled states in DIR/SCENE and reuse them in later invocations")
+                    help="keep the beds' settled states in DIR/SCENE and reuse them in later invocations "
+                         "(delete DIR after changing the bed deck, its physics or the LIGGGHTS inputs)")
     ap.add_argument("--timed", choices=["all", "blocks"], default="all",
                     help="with --deck: time every run stage, or the last three")
     a = ap.parse_args()

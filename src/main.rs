@@ -90,8 +90,9 @@ enum Command {
 }
 
 /// `demdeck help | head` ends quietly, as other Unix tools do, instead of panicking in
-/// `println!` once the reader is gone. Only for the commands that just print: a run keeps
-/// the default, so that its files are closed properly whatever happens to its terminal.
+/// `println!` once the reader is gone. Only for the commands that print once their work is
+/// done: a run must not die with its terminal, so it writes through the console macros,
+/// which drop a line that cannot be written, and closes its files whatever happens.
 fn quiet_on_closed_pipe() {
     #[cfg(unix)]
     // SAFETY: set before any thread starts; SIG_DFL is a valid disposition for SIGPIPE.
@@ -102,7 +103,10 @@ fn quiet_on_closed_pipe() {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    if matches!(cli.command, Command::Help { .. } | Command::Check { .. }) {
+    if matches!(
+        cli.command,
+        Command::Help { .. } | Command::Check { .. } | Command::Liggghts { .. }
+    ) {
         quiet_on_closed_pipe();
     }
     match cli.command {
