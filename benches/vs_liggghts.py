@@ -22,7 +22,8 @@ Any other deck, with its variables overridden (a scene the list does not have):
 Bench decks settle first (not timed; demdeck settles once per scene and continues from that
 checkpoint, as LIGGGHTS from its restart file; with `--keep DIR` the beds' settled states
 stay in DIR/SCENE and a later invocation reuses them: the 100,000 bed takes most of an hour
-to settle), then run a warm-up block and three timed blocks. Both codes run alternately (LIGGGHTS, demdeck, LIGGGHTS, demdeck, ...) for each thread/rank count.
+to settle), then run a warm-up block and three timed blocks. Both codes run alternately
+(LIGGGHTS, demdeck, LIGGGHTS, demdeck, ...) for each thread/rank count.
 Printed per scene and thread count: particle-steps per second of each code (median over
 timed blocks and repetitions), their ratio, the steps timed, demdeck's time per engine
 stage, and peak memory (RSS) per particle. `--features` also runs bed2k in demdeck with
