@@ -91,8 +91,9 @@ enum Command {
 
 /// `demdeck help | head` ends quietly, as other Unix tools do, instead of panicking in
 /// `println!` once the reader is gone. Only for the commands that print once their work is
-/// done: a run must not die with its terminal, so it writes through the console macros,
-/// which drop a line that cannot be written, and closes its files whatever happens.
+/// done: a run (and `validate`, which runs cases) must not die with its terminal, so it
+/// writes through the console macros, which drop a line that cannot be written, and closes
+/// its files whatever happens.
 fn quiet_on_closed_pipe() {
     #[cfg(unix)]
     // SAFETY: set before any thread starts; SIG_DFL is a valid disposition for SIGPIPE.
@@ -262,13 +263,13 @@ fn main() -> ExitCode {
 fn validate(cases: Vec<String>, root: PathBuf, reuse: bool) -> ExitCode {
     use demdeck::validate;
     if !validate::liggghts_available() {
-        eprintln!("error: {}", validate::INSTALL_HINT);
+        errln!("error: {}", validate::INSTALL_HINT);
         return ExitCode::FAILURE;
     }
     let demdeck = match std::env::current_exe() {
         Ok(p) => p,
         Err(e) => {
-            eprintln!("error: cannot locate the demdeck executable: {e}");
+            errln!("error: cannot locate the demdeck executable: {e}");
             return ExitCode::FAILURE;
         }
     };
@@ -278,7 +279,7 @@ fn validate(cases: Vec<String>, root: PathBuf, reuse: bool) -> ExitCode {
     };
     let all = validate::case_names(&opts.cases);
     if all.is_empty() {
-        eprintln!(
+        errln!(
             "error: no validation cases in {}; run from the repository root or give --root",
             opts.cases.display()
         );
@@ -286,12 +287,12 @@ fn validate(cases: Vec<String>, root: PathBuf, reuse: bool) -> ExitCode {
     }
     let cases = if cases.is_empty() { all.clone() } else { cases };
     if let Some(bad) = cases.iter().find(|c| !all.contains(c)) {
-        eprintln!("error: no case `{bad}`; the cases are: {}", all.join(", "));
+        errln!("error: no case `{bad}`; the cases are: {}", all.join(", "));
         return ExitCode::from(EXIT_BAD_DECK);
     }
     let mut failed = false;
     for name in &cases {
-        eprintln!(
+        errln!(
             "{name}: {}",
             if reuse {
                 "measuring the existing runs (running those missing) ..."
@@ -301,28 +302,28 @@ fn validate(cases: Vec<String>, root: PathBuf, reuse: bool) -> ExitCode {
         );
         match validate::run_case(name, &opts) {
             Ok(r) => {
-                println!(
+                outln!(
                     "{name}: {} (demdeck {:.1} s, LIGGGHTS {:.1} s)",
                     if r.passed() { "pass" } else { "FAIL" },
                     r.wall_demdeck,
                     r.wall_liggghts
                 );
                 for f in r.failures() {
-                    println!("  {f}");
+                    outln!("  {f}");
                 }
                 failed |= !r.passed();
             }
             Err(e) => {
-                println!("{name}: ERROR {e}");
+                outln!("{name}: ERROR {e}");
                 failed = true;
             }
         }
     }
     let command = format!("demdeck validate {}", cases.join(" "));
     match validate::write_report(&opts, command.trim()) {
-        Ok(p) => println!("report: {}", p.display()),
+        Ok(p) => outln!("report: {}", p.display()),
         Err(e) => {
-            eprintln!("error: cannot write the report: {e}");
+            errln!("error: cannot write the report: {e}");
             return ExitCode::FAILURE;
         }
     }
