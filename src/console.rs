@@ -1,7 +1,7 @@
-//! Console lines that a closed pipe cannot turn into a panic. `println!` panics once the
-//! reader is gone (`demdeck run deck | head`, a closed log); a run's files and exit status
-//! matter more than its console, so its lines go through these and a failed write is
-//! dropped.
+//! Console output that a closed pipe cannot turn into a panic. `println!` panics once the
+//! reader is gone (`demdeck help | head`, `demdeck run deck 2>&1 | head`, a closed log); a
+//! run's files and exit status matter more than its console, so every command prints
+//! through these and a failed write is dropped.
 
 /// `println!` that ignores a failed write.
 #[macro_export]
@@ -27,5 +27,14 @@ macro_rules! err {
     ($($arg:tt)*) => {{
         use std::io::Write as _;
         let _ = write!(std::io::stderr(), $($arg)*);
+    }};
+}
+
+/// `print!` that ignores a failed write.
+#[macro_export]
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($arg)*);
     }};
 }

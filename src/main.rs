@@ -4,7 +4,7 @@ use clap::{Parser, Subcommand};
 use demdeck::deck::{Diagnostics, SourceMap};
 use demdeck::run::{self, Progress, RunError, RunOptions};
 use demdeck::scene::{self, check, plan::Plan, registry};
-use demdeck::{err, errln, outln};
+use demdeck::{err, errln, out, outln};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -89,27 +89,8 @@ enum Command {
     Help { topic: Option<String> },
 }
 
-/// `demdeck help | head` ends quietly, as other Unix tools do, instead of panicking in
-/// `println!` once the reader is gone. Only for the commands that print once their work is
-/// done: a run (and `validate`, which runs cases) must not die with its terminal, so it
-/// writes through the console macros, which drop a line that cannot be written, and closes
-/// its files whatever happens.
-fn quiet_on_closed_pipe() {
-    #[cfg(unix)]
-    // SAFETY: set before any thread starts; SIG_DFL is a valid disposition for SIGPIPE.
-    unsafe {
-        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
-    }
-}
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    if matches!(
-        cli.command,
-        Command::Help { .. } | Command::Check { .. } | Command::Liggghts { .. }
-    ) {
-        quiet_on_closed_pipe();
-    }
     match cli.command {
         Command::Help { topic } => help(topic.as_deref()),
         Command::Validate { cases, root, reuse } => validate(cases, root, reuse),
@@ -123,7 +104,7 @@ fn main() -> ExitCode {
             let all = built.warnings;
             print_diags(&all, &sources);
             let plan = Plan::from_scene(&built.scene);
-            print!("{}", check::report(&built.scene, &plan, &counts));
+            out!("{}", check::report(&built.scene, &plan, &counts));
             ExitCode::SUCCESS
         }
         Command::Liggghts { deck, out, set } => {
@@ -137,9 +118,9 @@ fn main() -> ExitCode {
             match demdeck::liggghts::export(&built.scene, &out) {
                 Ok(r) => {
                     for w in &r.warnings {
-                        eprintln!("warning: {w}");
+                        errln!("warning: {w}");
                     }
-                    println!(
+                    outln!(
                         "{}: {} particles, {} steps -> {} (run there: liggghts -in {})",
                         deck.display(),
                         r.particles,
@@ -150,11 +131,11 @@ fn main() -> ExitCode {
                     ExitCode::SUCCESS
                 }
                 Err(e @ demdeck::liggghts::ExportError::Insert { .. }) => {
-                    eprintln!("error: {e}");
+                    errln!("error: {e}");
                     ExitCode::from(EXIT_BAD_DECK)
                 }
                 Err(e) => {
-                    eprintln!("error: {e}");
+                    errln!("error: {e}");
                     ExitCode::FAILURE
                 }
             }
@@ -358,37 +339,37 @@ fn bad_deck(d: &Diagnostics, sources: &SourceMap) -> ExitCode {
 fn help(topic: Option<&str>) -> ExitCode {
     match topic {
         None => {
-            println!("demdeck - DEM simulations driven by .deck files\n");
-            println!(
+            outln!("demdeck - DEM simulations driven by .deck files\n");
+            outln!(
                 "Usage: demdeck run DECK [--out DIR] [--threads N] [--set NAME=VALUE]... [--restart FILE]"
             );
-            println!("       demdeck check DECK [--set NAME=VALUE]...");
-            println!("       demdeck liggghts DECK [-o DIR] [--set NAME=VALUE]...");
-            println!("       demdeck validate [CASE]... [--root DIR] [--reuse]");
-            println!("       demdeck help COMMAND | units\n");
-            println!("Deck commands (one per line; `#` comments; `&` continues a line):");
+            outln!("       demdeck check DECK [--set NAME=VALUE]...");
+            outln!("       demdeck liggghts DECK [-o DIR] [--set NAME=VALUE]...");
+            outln!("       demdeck validate [CASE]... [--root DIR] [--reuse]");
+            outln!("       demdeck help COMMAND | units\n");
+            outln!("Deck commands (one per line; `#` comments; `&` continues a line):");
             for c in registry::COMMANDS {
-                println!("  {:<10} {}", c.name, c.summary);
+                outln!("  {:<10} {}", c.name, c.summary);
             }
             ExitCode::SUCCESS
         }
         Some("units") => {
-            println!("Units (a bare number is SI; a unit applies to the number it follows):");
+            outln!("Units (a bare number is SI; a unit applies to the number it follows):");
             for (u, f, d) in demdeck::deck::units::UNITS {
-                println!("  {u:<6} = {f:e} {}  ({})", d, d.describe());
+                outln!("  {u:<6} = {f:e} {}  ({})", d, d.describe());
             }
             ExitCode::SUCCESS
         }
         Some(name) => match registry::find(name) {
             Some(c) => {
-                print!("{}", c.help());
+                out!("{}", c.help());
                 ExitCode::SUCCESS
             }
             None => {
                 let names = registry::COMMANDS.iter().map(|c| c.name);
                 match demdeck::deck::diagnostic::did_you_mean(name, names) {
-                    Some(s) => eprintln!("error: no deck command `{name}`; did you mean `{s}`?"),
-                    None => eprintln!("error: no deck command `{name}`; `demdeck help` lists them"),
+                    Some(s) => errln!("error: no deck command `{name}`; did you mean `{s}`?"),
+                    None => errln!("error: no deck command `{name}`; `demdeck help` lists them"),
                 }
                 ExitCode::from(EXIT_BAD_DECK)
             }
