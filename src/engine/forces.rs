@@ -20,6 +20,7 @@ use super::integrate;
 use super::lanes::{self, Batch};
 use super::neighbor::NeighborList;
 use super::periodic::Periodic;
+use super::screen;
 use super::state::State;
 use super::walls::{self, FacetRef, MeshSlot, WallGeom};
 use crate::math::{Real, Vec3};
@@ -218,12 +219,9 @@ impl Cursor {
     }
 
     /// Screen the zone's slots from `slot` on into the batch, as many as it can take, in
-    /// the order of the lists (rows ascending, partners ascending), across rows.
-    ///
-    /// Two phases: a screen on positions, four slots at a time and branch-free, keeps the
-    /// touching slots and clears the others' history (a settled bed's list has about as
-    /// many touching as non-touching slots, in no predictable pattern, so a branch per slot
-    /// mispredicts often); then the kept slots' inputs go into the batch.
+    /// the order of the lists (rows ascending, partners ascending), across rows: first the
+    /// screen on positions (screen.rs) keeps the touching slots and clears the others'
+    /// history; then the kept slots' inputs go into the batch.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn fill<const T: bool, const P: bool>(
@@ -235,36 +233,17 @@ impl Cursor {
         z: &mut ZoneTask,
         b: &mut Batch,
     ) {
-        // A lane is written before it is known to touch, so one stays spare:
-        // b.n + n <= b.n + (s1 - s0) < CAP, and masking a lane with CAP - 1 changes nothing
-        // but drops the bounds checks.
-        let (s0, q0) = (self.slot, b.n);
-        let s1 = (l.start[z.z1] as usize).min(s0 + (lanes::CAP - 1 - q0));
-        let mut n = 0;
-        for g in (s0..s1).step_by(4) {
-            // Past s1 the last slot again, never kept.
-            let at: [usize; 4] = std::array::from_fn(|m| (g + m).min(s1 - 1));
-            let (i, j) = (at.map(|s| l.pi[s] as usize), at.map(|s| l.pj[s] as usize));
-            let (d, dist2) = lanes::separation4::<P>(c.per, i.map(|i| k.x[i]), j.map(|j| k.x[j]));
-            for m in 0..4 {
-                let rs = k.radius[i[m]] + k.radius[j[m]];
-                let live = if g + m < s1 { u64::MAX } else { 0 };
-                let touch = touch_mask(dist2.0[m], rs * rs) & live;
-                let q = (q0 + n) & (lanes::CAP - 1);
-                for (col, da) in b.d.iter_mut().zip(&d) {
-                    lanes::set(col, q, da.0[m]);
-                }
-                lanes::set(&mut b.dist2, q, dist2.0[m]);
-                b.slot[q] = at[m] as u32;
-                n += (touch & 1) as usize;
-                if T && live != 0 {
-                    let h = &mut z.hist[g + m - z.s0];
-                    *h = h.map(|a| Real::from_bits(a.to_bits() & touch));
-                }
-            }
-        }
-        for q in q0..q0 + n {
-            let q = q & (lanes::CAP - 1);
+        let q0 = b.n;
+        let reads = screen::Reads {
+            per: c.per,
+            x: k.x,
+            radius: k.radius,
+            pi: l.pi,
+            pj: l.pj,
+        };
+        let span = (self.slot, l.start[z.z1] as usize);
+        let s1 = screen::run::<T, P>(&reads, span, (&mut *z.hist, z.s0), b);
+        for q in q0..b.n {
             let s = b.slot[q] as usize;
             let (i, j) = (l.pi[s] as usize, l.pj[s] as usize);
             let h = z.hist[s - z.s0];
@@ -292,7 +271,6 @@ impl Cursor {
                 (l.cross0[i] as usize - z.e0 + s - sp) as u32 | BEYOND
             };
         }
-        b.n += n;
         self.slot = s1;
         while self.next < z.z1 && l.start[self.next + 1] as usize <= s1 {
             self.next += 1;
@@ -355,15 +333,6 @@ impl Cursor {
         self.own = (Vec3::zeros(), Vec3::zeros());
         self.done += 1;
     }
-}
-
-/// All bits set if `dist2 < rs2`, else none, from the sign of the difference (exact: it
-/// is zero only for equal operands; a NaN separation may count as touching, but the guard
-/// stops a run whose positions are not finite the step before). Integer arithmetic, so
-/// that the compiler does not turn its uses back into branches, as it does with a bool.
-#[inline(always)]
-fn touch_mask(dist2: Real, rs2: Real) -> u64 {
-    (((dist2 - rs2).to_bits() as i64) >> 63) as u64
 }
 
 /// All zones in order as one, each particle finished once its row is: when row i is

@@ -194,6 +194,11 @@ pub struct Col([Real; CAP]);
 pub type Col3 = [Col; 3];
 
 impl Col {
+    /// Lanes `q..q + 4`, to store four at once.
+    #[inline(always)]
+    pub fn lanes4(&mut self, q: usize) -> &mut [Real] {
+        &mut self.0[q..q + 4]
+    }
     /// Lanes `4c..4c + 4` (c < CHUNKS).
     #[inline(always)]
     fn chunk(&self, c: usize) -> F4 {
@@ -345,9 +350,9 @@ pub fn separation4<const P: bool>(per: &Periodic, xi: [Vec3; 4], xj: [Vec3; 4]) 
 pub fn kernel() -> &'static str {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
-        return "contacts four at a time, AVX2 (gathered per batch of up to 64)";
+        return "slots screened and contacts evaluated four at a time, AVX2 (batches of up to 64 contacts)";
     }
-    "contacts four at a time, without AVX2 on this CPU (gathered per batch of up to 64)"
+    "slots screened and contacts evaluated four at a time, without AVX2 on this CPU (batches of up to 64 contacts)"
 }
 
 /// Evaluate the law for lanes `0..b.n` (the rest of the last chunk computes on stale

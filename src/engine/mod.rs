@@ -26,6 +26,7 @@ pub mod lanes;
 pub mod mesh;
 pub mod neighbor;
 pub mod periodic;
+mod screen;
 pub mod state;
 mod step;
 pub mod walls;

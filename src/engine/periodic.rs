@@ -19,12 +19,13 @@ pub struct Periodic {
     pub hi: Vec3,
     /// Period per axis (0 on non-periodic axes, so the image shift vanishes there).
     pub len: Vec3,
-    inv: Vec3,
+    /// 1 / period (0 on non-periodic axes).
+    pub inv: Vec3,
 }
 
 /// 1.5 * 2^52: (x + ROUND) - ROUND is x rounded to the nearest integer for |x| < 2^51, in
 /// two exact steps.
-const ROUND: Real = 6755399441055744.0;
+pub const ROUND: Real = 6755399441055744.0;
 
 impl Periodic {
     pub fn new(scene: &Scene) -> Self {
