@@ -246,13 +246,6 @@ impl Cursor {
         for q in q0..b.n {
             let s = b.slot[q] as usize;
             let (i, j) = (l.pi[s] as usize, l.pj[s] as usize);
-            let h = z.hist[s - z.s0];
-            for a in 0..3 {
-                lanes::set(&mut b.dv[a], q, v[i][a] - v[j][a]);
-                lanes::set(&mut b.wi[a], q, w[i][a]);
-                lanes::set(&mut b.wj[a], q, w[j][a]);
-                lanes::set(&mut b.hist[a], q, h[a]);
-            }
             lanes::set(&mut b.ri, q, k.radius[i]);
             lanes::set(&mut b.rj, q, k.radius[j]);
             lanes::set(&mut b.inv_i, q, k.inv_inertia[i] + k.inv_inertia[j]);
@@ -264,6 +257,7 @@ impl Cursor {
             }
             let sp = l.split[i] as usize;
             b.row[q] = i as u32;
+            b.part[q] = j as u32;
             b.slot[q] = (s - z.s0) as u32;
             b.dst[q] = if s < sp {
                 (j - z.z0) as u32
@@ -271,6 +265,7 @@ impl Cursor {
                 (l.cross0[i] as usize - z.e0 + s - sp) as u32 | BEYOND
             };
         }
+        lanes::motion(b, q0, (v, w), z.hist);
         self.slot = s1;
         while self.next < z.z1 && l.start[self.next + 1] as usize <= s1 {
             self.next += 1;

@@ -254,8 +254,10 @@ pub struct Batch {
     pub tj: Col3,
     pub delta: Col,
     pub diam: Col,
-    /// Where a lane came from: row (particle i), slot, and where its j-side goes.
+    /// Where a lane came from: row (particle i), partner (j), slot, and where its j-side
+    /// goes.
     pub row: [u32; CAP],
+    pub part: [u32; CAP],
     pub slot: [u32; CAP],
     pub dst: [u32; CAP],
 }
@@ -329,6 +331,7 @@ impl Batch {
             delta: z,
             diam: z,
             row: [0; CAP],
+            part: [0; CAP],
             slot: [0; CAP],
             dst: [0; CAP],
         }
@@ -344,6 +347,107 @@ pub fn separation4<const P: bool>(per: &Periodic, xi: [Vec3; 4], xj: [Vec3; 4]) 
         if P { per.image_axis(a, d) } else { d }
     });
     (d, d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+}
+
+/// Lanes `q0..b.n`'s motion inputs from their particles `b.row` (i) and `b.part` (j) and
+/// slot `b.slot` (into `hist`): v_i - v_j, w_i, w_j and the tangential history.
+#[inline(always)]
+pub fn motion(b: &mut Batch, q0: usize, (v, w): (&[Vec3], &[Vec3]), hist: &[Vec3]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked above.
+        let q = unsafe { avx2::motion(b, q0, (v, w), hist) };
+        return motion_plain(b, q, (v, w), hist);
+    }
+    motion_plain(b, q0, (v, w), hist)
+}
+
+#[inline(always)]
+fn motion_plain(b: &mut Batch, q0: usize, (v, w): (&[Vec3], &[Vec3]), hist: &[Vec3]) {
+    for q in q0..b.n {
+        let (i, j) = (b.row[q] as usize, b.part[q] as usize);
+        let h = hist[b.slot[q] as usize];
+        for a in 0..3 {
+            set(&mut b.dv[a], q, v[i][a] - v[j][a]);
+            set(&mut b.wi[a], q, w[i][a]);
+            set(&mut b.wj[a], q, w[j][a]);
+            set(&mut b.hist[a], q, h[a]);
+        }
+    }
+}
+
+/// AVX2 pieces of the pass: vectors are read from and written to memory four lanes at a
+/// time, a `Vec3` as the first three lanes of a masked load.
+#[cfg(target_arch = "x86_64")]
+pub mod avx2 {
+    use super::{Batch, CAP, Col3};
+    use crate::math::{Real, Vec3};
+    use std::arch::x86_64::*;
+
+    /// A `Vec3` as (x, y, z, 0).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub fn load3(a: &Vec3) -> __m256d {
+        // SAFETY: the three doubles of `a`; the masked fourth lane is not accessed.
+        unsafe { _mm256_maskload_pd(a.as_ptr(), _mm256_setr_epi64x(-1, -1, -1, 0)) }
+    }
+
+    /// Four (x, y, z, _) rows as three columns: x0..x3, y0..y3, z0..z3.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub fn columns(e: [__m256d; 4]) -> [__m256d; 3] {
+        let (lo01, hi01) = (
+            _mm256_unpacklo_pd(e[0], e[1]),
+            _mm256_unpackhi_pd(e[0], e[1]),
+        );
+        let (lo23, hi23) = (
+            _mm256_unpacklo_pd(e[2], e[3]),
+            _mm256_unpackhi_pd(e[2], e[3]),
+        );
+        [
+            _mm256_permute2f128_pd::<0x20>(lo01, lo23),
+            _mm256_permute2f128_pd::<0x20>(hi01, hi23),
+            _mm256_permute2f128_pd::<0x31>(lo01, lo23),
+        ]
+    }
+
+    /// Lanes `q..q + 4` of three columns from four rows.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn put(col: &mut Col3, q: usize, rows: [__m256d; 4]) {
+        for (c, v) in col.iter_mut().zip(columns(rows)) {
+            // SAFETY: four lanes of a bounds-checked slice.
+            unsafe { _mm256_storeu_pd(c.lanes4(q).as_mut_ptr(), v) };
+        }
+    }
+
+    /// [`super::motion`] for whole groups of four lanes from `q0` (the last group's spare
+    /// lanes repeat its last lane); returns the first lane not written.
+    #[target_feature(enable = "avx2")]
+    pub fn motion(b: &mut Batch, q0: usize, (v, w): (&[Vec3], &[Vec3]), hist: &[Vec3]) -> usize {
+        let mut q = q0;
+        while q < b.n && q + 4 <= CAP {
+            let z = _mm256_setzero_pd();
+            let (mut dv, mut wi, mut wj, mut h) = ([z; 4], [z; 4], [z; 4], [z; 4]);
+            for m in 0..4 {
+                let l = (q + m).min(b.n - 1);
+                let (i, j) = (b.row[l] as usize, b.part[l] as usize);
+                dv[m] = _mm256_sub_pd(load3(&v[i]), load3(&v[j]));
+                wi[m] = load3(&w[i]);
+                wj[m] = load3(&w[j]);
+                h[m] = load3(&hist[b.slot[l] as usize]);
+            }
+            put(&mut b.dv, q, dv);
+            put(&mut b.wi, q, wi);
+            put(&mut b.wj, q, wj);
+            put(&mut b.hist, q, h);
+            q += 4;
+        }
+        q
+    }
+
+    // Real is the f64 the loads assume.
+    const _: () = assert!(std::mem::size_of::<Real>() == 8);
 }
 
 /// The pair kernel this CPU runs, in words (`demdeck check`).
@@ -539,6 +643,45 @@ mod tests {
     use super::*;
     use crate::engine::contact;
     use rand::{Rng, RngExt, SeedableRng};
+
+    /// The AVX2 and the plain gather of the motion inputs give the same columns, for a
+    /// batch whose length is not a multiple of four and which starts at a lane above 0.
+    #[test]
+    fn both_motion_gathers_fill_the_same_columns() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut rv = |_| Vec3::from_fn(|_, _| rng.random::<Real>() - 0.5);
+        let (v, w, hist): (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>) = (
+            (0..40).map(&mut rv).collect(),
+            (0..40).map(&mut rv).collect(),
+            (0..90).map(&mut rv).collect(),
+        );
+        let fill = |plain: bool| {
+            let mut b = Batch::new(None);
+            b.n = 37;
+            for q in 0..b.n {
+                (b.row[q], b.part[q], b.slot[q]) =
+                    ((q % 40) as u32, ((7 * q) % 40) as u32, (2 * q) as u32);
+            }
+            if plain {
+                motion_plain(&mut b, 5, (&v, &w), &hist);
+            } else {
+                motion(&mut b, 5, (&v, &w), &hist);
+            }
+            let cols = [b.dv, b.wi, b.wj, b.hist];
+            (5..37)
+                .flat_map(|q| {
+                    cols.iter()
+                        .flat_map(move |c| (0..3).map(move |a| get(&c[a], q).to_bits()))
+                })
+                .collect::<Vec<u64>>()
+        };
+        let (plain, vector) = (fill(true), fill(false));
+        assert_eq!(plain, vector);
+        // Lane 6: v_6 - v_2, w_6, w_2, hist_12.
+        let dv0 = (v[6] - v[2]).map(|a| a.to_bits());
+        assert_eq!(&plain[12..15], dv0.as_slice());
+        assert_eq!(plain[12 + 9], hist[12][0].to_bits());
+    }
 
     /// One pair, the scalar way: the kinematics of [`normal`] and `contact::law`.
     struct Pair {

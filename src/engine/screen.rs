@@ -94,11 +94,9 @@ fn touch_mask(dist2: Real, rs2: Real) -> u64 {
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use super::*;
+    use crate::engine::lanes::avx2::{columns, load3};
     use crate::engine::periodic::ROUND;
     use std::arch::x86_64::*;
-
-    // The gathers read a position as three doubles at 3 * index.
-    const _: () = assert!(std::mem::size_of::<Vec3>() == 3 * std::mem::size_of::<Real>());
 
     /// For each 4-bit keep mask, the kept lanes in order (the rest 0): compacts the slots.
     const KEPT: [[i32; 4]; 16] = {
@@ -164,36 +162,15 @@ mod avx2 {
             *c = (_mm256_set1_pd(r.per.inv[a]), _mm256_set1_pd(r.per.len[a]));
         }
         let round = _mm256_set1_pd(ROUND);
-        // A position's three doubles, the fourth lane not read.
-        let xyz = _mm256_setr_epi64x(-1, -1, -1, 0);
         let (mut g, mut n) = (s, b.n);
         while g + 4 <= end && n + 4 <= CAP {
             let (ig, jg) = (&pi[g..g + 4], &pj[g..g + 4]);
-            // x_i - x_j of each slot as (x, y, z, 0), then transposed to one vector per axis.
+            // x_i - x_j of each slot as (x, y, z, 0), then one vector per axis.
             let mut e = [_mm256_setzero_pd(); 4];
             for (m, em) in e.iter_mut().enumerate() {
-                let (xi, xj) = (&r.x[ig[m] as usize], &r.x[jg[m] as usize]);
-                // SAFETY: three doubles of a Vec3 each (the masked fourth is not accessed).
-                *em = unsafe {
-                    _mm256_sub_pd(
-                        _mm256_maskload_pd(xi.as_ptr(), xyz),
-                        _mm256_maskload_pd(xj.as_ptr(), xyz),
-                    )
-                };
+                *em = _mm256_sub_pd(load3(&r.x[ig[m] as usize]), load3(&r.x[jg[m] as usize]));
             }
-            let (lo01, hi01) = (
-                _mm256_unpacklo_pd(e[0], e[1]),
-                _mm256_unpackhi_pd(e[0], e[1]),
-            );
-            let (lo23, hi23) = (
-                _mm256_unpacklo_pd(e[2], e[3]),
-                _mm256_unpackhi_pd(e[2], e[3]),
-            );
-            let mut d = [
-                _mm256_permute2f128_pd::<0x20>(lo01, lo23),
-                _mm256_permute2f128_pd::<0x20>(hi01, hi23),
-                _mm256_permute2f128_pd::<0x31>(lo01, lo23),
-            ];
+            let mut d = columns(e);
             if P {
                 for (da, pa) in d.iter_mut().zip(per) {
                     *da = image(*da, pa, round);
