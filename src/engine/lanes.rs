@@ -379,7 +379,7 @@ fn motion_plain(b: &mut Batch, q0: usize, (v, w): (&[Vec3], &[Vec3]), hist: &[Ve
 /// AVX2 pieces of the pass: vectors are read from and written to memory four lanes at a
 /// time, a `Vec3` as the first three lanes of a masked load.
 #[cfg(target_arch = "x86_64")]
-pub mod avx2 {
+pub(crate) mod avx2 {
     use super::{Batch, CAP, Col3};
     use crate::math::{Real, Vec3};
     use std::arch::x86_64::*;
