@@ -48,6 +48,7 @@ impl Engine<'_> {
             plan: _,
             walls,
             facets: _,
+            planes: _,
             any_moving: _,
             per: _,
             removal: _,

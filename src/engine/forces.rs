@@ -22,7 +22,7 @@ use super::neighbor::NeighborList;
 use super::periodic::Periodic;
 use super::screen;
 use super::state::State;
-use super::walls::{self, FacetRef, MeshSlot, WallGeom};
+use super::walls::{self, FacetRef, MeshSlot, PlaneLanes, WallGeom};
 use crate::math::{Real, Vec3};
 use crate::scene::plan::Plan;
 use rayon::prelude::*;
@@ -90,6 +90,8 @@ pub struct Pass<'a> {
     pub walls: &'a [WallGeom],
     /// The live walls' facets in wall order ([`WallGeom::facets`]).
     pub facets: &'a [FacetRef],
+    /// The same facets four at a time when all are planes.
+    pub planes: &'a PlaneLanes,
     pub gravity: Vec3,
     /// Wall-history slots per particle, mesh-history slots per particle.
     pub n_facets: usize,
@@ -534,7 +536,14 @@ fn finish<const T: bool, const R: bool>(
     let (r, tpl, inv_i) = (k.radius[i], k.template[i], k.inv_inertia[i]);
     let dt = c.plan.dt;
     let before = worst.count;
-    for fr in c.facets {
+    // A particle off every wall, and off them the step before (its histories are zero),
+    // has nothing to do here: most particles of most scenes.
+    let facets = if *touch || c.planes.near(x, r) {
+        c.facets
+    } else {
+        &[]
+    };
+    for fr in facets {
         let h = &mut row[fr.slot];
         let wall = &c.walls[fr.wall];
         let (d, nrm) = wall.facet_of(fr, *x);

@@ -210,11 +210,13 @@ impl Engine<'_> {
             self.move_walls(time, v_time);
         }
         WallGeom::facets(&self.walls, &mut self.facets);
+        self.planes.fill(&self.facets);
         let pass = Pass {
             plan: self.plan,
             per: &self.per,
             walls: &self.walls,
             facets: &self.facets,
+            planes: &self.planes,
             gravity: self.scene.gravity,
             n_facets: self.n_facets,
             mesh_slots: self.mesh_slots,

@@ -3,8 +3,9 @@
 //! moved by the wall's motion laws; the particle-wall contact; mesh contact history.
 
 use super::contact::law;
+use super::lanes::F4;
 use super::mesh::{MeshContact, MeshGrid};
-use crate::math::{Real, Vec3};
+use crate::math::{Lane, Real, Vec3};
 use crate::scene::clump::Mat3;
 use crate::scene::motion::Pose;
 use crate::scene::plan::Plan;
@@ -79,6 +80,62 @@ pub struct FacetRef {
     pub k: usize,
     pub slot: usize,
     pub plane: Option<(Vec3, Vec3)>,
+}
+
+/// The facets' planes four at a time, when every live facet is a plane: a particle's
+/// distances to all of them at once tell whether it is within reach of any, so that the
+/// facet loop runs only for particles near a wall or touching one the step before (whose
+/// histories may need clearing). The distances are `facet_of`'s, operation for operation.
+#[derive(Clone, Default)]
+pub struct PlaneLanes {
+    all_planes: bool,
+    groups: Vec<PlaneGroup>,
+}
+
+/// Up to four planes: points and unit normals by axis, and which lanes hold one.
+#[derive(Clone)]
+struct PlaneGroup {
+    p: [F4; 3],
+    n: [F4; 3],
+    live: u32,
+}
+
+impl PlaneLanes {
+    /// The planes of `facets` (none unless all are planes).
+    pub fn fill(&mut self, facets: &[FacetRef]) {
+        self.groups.clear();
+        self.all_planes = facets.iter().all(|f| f.plane.is_some());
+        if !self.all_planes {
+            return;
+        }
+        for c in facets.chunks(4) {
+            let z = F4([0.0; 4]);
+            let mut g = PlaneGroup {
+                p: [z; 3],
+                n: [z; 3],
+                live: (1 << c.len()) - 1,
+            };
+            for (l, (p, n)) in c.iter().filter_map(|f| f.plane).enumerate() {
+                for a in 0..3 {
+                    (g.p[a].0[l], g.n[a].0[l]) = (p[a], n[a]);
+                }
+            }
+            self.groups.push(g);
+        }
+    }
+
+    /// Whether a facet may be within `r` of `x`: always unless every facet is a plane,
+    /// else whether some distance is below `r` (or not a number), as the loop tests it.
+    #[inline(always)]
+    pub fn near(&self, x: &Vec3, r: Real) -> bool {
+        !self.all_planes
+            || self.groups.iter().any(|g| {
+                let rel = |a: usize| (F4::splat(x[a]) - g.p[a]) * g.n[a];
+                let d = (rel(0) + rel(1)) + rel(2);
+                let far = (0..4).fold(0, |m, l| m | (u32::from(d.0[l] >= r) << l));
+                !far & g.live != 0
+            })
+    }
 }
 
 // A scene has a handful of walls: size per wall does not matter, one indirection less does.
@@ -418,6 +475,52 @@ mod tests {
     use super::*;
     use crate::math::vec3;
     use crate::scene::motion::{Motion, MotionKind, pose};
+
+    /// The four-at-a-time test finds a particle near a wall exactly when the facet loop's
+    /// own distances would: five planes (two lanes of the second group empty), points on
+    /// either side and close to the reach `r`.
+    #[test]
+    fn plane_lanes_are_near_exactly_when_a_facet_distance_is_below_the_radius() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut r3 = |s: Real| Vec3::from_fn(|_, _| s * (rng.random::<Real>() - 0.5));
+        let walls: Vec<WallGeom> = (0..5)
+            .map(|k| {
+                let shape = WallShape::Plane {
+                    point: r3(0.02),
+                    normal: r3(1.0),
+                };
+                WallGeom::new(&shape, false, k, 0.01)
+            })
+            .collect();
+        let mut facets = vec![];
+        WallGeom::facets(&walls, &mut facets);
+        let mut lanes = PlaneLanes::default();
+        lanes.fill(&facets);
+        let (mut near, mut tested) = (0, 0);
+        for _ in 0..20000 {
+            let x = r3(0.05);
+            let loop_near =
+                |r: Real| (facets.iter()).any(|f| !(walls[f.wall].facet_of(f, x).0 >= r));
+            // Reach just at the nearest distance: above, below and equal to it.
+            let dmin = (facets.iter())
+                .map(|f| walls[f.wall].facet_of(f, x).0)
+                .fold(Real::INFINITY, Real::min);
+            for r in [0.004, dmin, dmin * (1.0 + 1e-15), dmin * (1.0 - 1e-15)] {
+                assert_eq!(lanes.near(&x, r), loop_near(r), "x {x:?} r {r}");
+                near += usize::from(loop_near(r));
+                tested += 1;
+            }
+        }
+        assert!(
+            near > tested / 10 && near < tested * 9 / 10,
+            "{near} of {tested} near"
+        );
+        // Not all planes: every particle goes through the loop.
+        facets[2].plane = None;
+        lanes.fill(&facets);
+        assert!(lanes.near(&Vec3::repeat(1e9), 0.001));
+    }
 
     #[test]
     fn cylinder_turned_about_another_axis_is_the_cylinder_along_the_turned_axis() {
