@@ -112,8 +112,18 @@ fn write_dump(path: &Path, fields: &[DumpField], counts: &[usize]) {
     assert_eq!(dump.path(), path);
 }
 
+/// The tests here run one at a time: a child process that one test spawns inherits the
+/// HDF5 files another test has open in this process (HDF5 does not open them close-on-
+/// exec), and with them their locks, until it exits; a test opening such a file again
+/// then fails with "unable to lock file".
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 #[test]
 fn frames_with_growing_count_read_back_exactly() {
+    let _one = one_at_a_time();
     let _serial = serial();
     let dir = scratch("values");
     let path = dir.join("pile.h5");
@@ -205,6 +215,7 @@ fn frames_with_growing_count_read_back_exactly() {
 
 #[test]
 fn only_requested_fields_are_written() {
+    let _one = one_at_a_time();
     let _serial = serial();
     let dir = scratch("subset");
     let path = dir.join("few.h5");
@@ -220,6 +231,7 @@ fn only_requested_fields_are_written() {
 
 #[test]
 fn mismatched_rows_are_rejected() {
+    let _one = one_at_a_time();
     let _serial = serial();
     let dir = scratch("mismatch");
     let path = dir.join("bad.h5");
@@ -248,6 +260,7 @@ fn mismatched_rows_are_rejected() {
 #[test]
 #[ignore = "helper process for killed_run_keeps_frames"]
 fn killed_run_writer() {
+    let _one = one_at_a_time();
     let Ok(path) = std::env::var(WRITER_ENV) else {
         return;
     };
@@ -264,6 +277,7 @@ fn killed_run_writer() {
 
 #[test]
 fn killed_run_keeps_frames() {
+    let _one = one_at_a_time();
     let _serial = serial();
     let dir = scratch("killed");
     let path = dir.join("killed.h5");
@@ -336,6 +350,7 @@ fn assert_balanced(xml: &str) {
 
 #[test]
 fn xdmf_sidecar_lists_every_frame() {
+    let _one = one_at_a_time();
     let _serial = serial();
     let dir = scratch("xdmf");
     let path = dir.join("pile.h5");
@@ -375,6 +390,7 @@ fn xdmf_sidecar_lists_every_frame() {
 
 #[test]
 fn probe_writable_reports_unwritable_and_leaves_nothing() {
+    let _one = one_at_a_time();
     let err = probe_writable(Path::new("/proc/demdeck/x.h5")).unwrap_err();
     let msg = err.to_string();
     assert!(

@@ -197,8 +197,18 @@ fn restart_from(file: &Path) -> [&str; 2] {
     ["--restart", file.to_str().unwrap()]
 }
 
+/// The tests here run one at a time: a child process that one test spawns inherits the
+/// HDF5 files another test has open in this process (HDF5 does not open them close-on-
+/// exec), and with them their locks, until it exits; a test opening such a file again
+/// then fails with "unable to lock file".
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 #[test]
 fn killed_run_continued_from_its_checkpoint_gives_identical_dumps_and_measures() {
+    let _one = one_at_a_time();
     let r = spheres();
     let out = tmp("spheres-kill");
     stop_after_checkpoint(&r.deck, &out, "ck.bin", "-KILL");
@@ -213,6 +223,7 @@ fn killed_run_continued_from_its_checkpoint_gives_identical_dumps_and_measures()
 
 #[test]
 fn ctrl_c_writes_a_checkpoint_and_the_continued_run_is_identical() {
+    let _one = one_at_a_time();
     let r = spheres();
     let out = tmp("spheres-int");
     let code = stop_after_checkpoint(&r.deck, &out, "ck.bin", "-INT");
@@ -227,6 +238,7 @@ fn ctrl_c_writes_a_checkpoint_and_the_continued_run_is_identical() {
 
 #[test]
 fn interrupted_right_after_an_insertion_the_continued_run_is_identical() {
+    let _one = one_at_a_time();
     // Set before the run: it stops at the first step of the first `run` stage, just after
     // the insertion (lists not yet rebuilt, forces not yet evaluated).
     static STOP: AtomicBool = AtomicBool::new(true);
@@ -254,6 +266,7 @@ fn interrupted_right_after_an_insertion_the_continued_run_is_identical() {
 
 #[test]
 fn an_engine_restored_just_after_an_insertion_steps_bit_for_bit_as_the_original() {
+    let _one = one_at_a_time();
     let r = spheres();
     let scene = demdeck::scene::load(&r.deck, &[]).1.ok().unwrap().scene;
     let plan = demdeck::scene::plan::Plan::from_scene(&scene);
@@ -295,6 +308,7 @@ fn an_engine_restored_just_after_an_insertion_steps_bit_for_bit_as_the_original(
 
 #[test]
 fn the_last_checkpoint_of_a_finished_run_in_run_until_rest_continues_to_the_same_end() {
+    let _one = one_at_a_time();
     let r = spheres();
     let out = tmp("spheres-last");
     for f in ["bed.h5", "bed.xdmf", "ck.bin"] {
@@ -308,6 +322,7 @@ fn the_last_checkpoint_of_a_finished_run_in_run_until_rest_continues_to_the_same
 
 #[test]
 fn clump_run_killed_and_continued_is_identical() {
+    let _one = one_at_a_time();
     static R: OnceLock<Reference> = OnceLock::new();
     let r = reference(&R, "clumps", CLUMPS);
     let out = tmp("clumps-kill");
@@ -324,6 +339,7 @@ fn clump_run_killed_and_continued_is_identical() {
 
 #[test]
 fn a_checkpoint_of_another_deck_or_other_set_values_or_a_truncated_one_is_refused() {
+    let _one = one_at_a_time();
     let r = spheres();
     let dir = tmp("spheres-refuse");
     let out = dir.join("out");

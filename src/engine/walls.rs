@@ -82,7 +82,8 @@ pub struct FacetRef {
     pub plane: Option<(Vec3, Vec3)>,
 }
 
-/// The facets' planes four at a time, when every live facet is a plane: a particle's
+/// The facets' planes four at a time, when every live facet is a plane (and there are
+/// several): a particle's
 /// distances to all of them at once tell whether it is within reach of any, so that the
 /// facet loop runs only for particles near a wall or touching one the step before (whose
 /// histories may need clearing). The distances are `facet_of`'s, operation for operation.
@@ -101,10 +102,11 @@ struct PlaneGroup {
 }
 
 impl PlaneLanes {
-    /// The planes of `facets` (none unless all are planes).
+    /// The planes of `facets` (none unless all of several are planes).
     pub fn fill(&mut self, facets: &[FacetRef]) {
         self.groups.clear();
-        self.all_planes = facets.iter().all(|f| f.plane.is_some());
+        // One plane is as cheap to test in the loop.
+        self.all_planes = facets.len() > 1 && facets.iter().all(|f| f.plane.is_some());
         if !self.all_planes {
             return;
         }
@@ -500,8 +502,13 @@ mod tests {
         let (mut near, mut tested) = (0, 0);
         for _ in 0..20000 {
             let x = r3(0.05);
-            let loop_near =
-                |r: Real| (facets.iter()).any(|f| !(walls[f.wall].facet_of(f, x).0 >= r));
+            // The loop skips a facet at `d >= r`.
+            let loop_near = |r: Real| {
+                (facets.iter()).any(|f| {
+                    let d = walls[f.wall].facet_of(f, x).0;
+                    d < r || d.is_nan()
+                })
+            };
             // Reach just at the nearest distance: above, below and equal to it.
             let dmin = (facets.iter())
                 .map(|f| walls[f.wall].facet_of(f, x).0)
