@@ -5,10 +5,11 @@
 //!
 //! Four slots at a time and branch-free: a settled bed's list has about as many touching as
 //! non-touching slots, in no predictable pattern, so a branch per slot would mispredict
-//! often. With AVX2 (checked at run time) the four are gathered, tested and compacted in
+//! often. With AVX2 (checked at run time) the four are loaded, tested and compacted in
 //! vector registers; otherwise lane by lane. Both compute the separation as
 //! [`Periodic::image`] and `norm_squared` do, operation for operation, so they keep the same
-//! slots with the same bits (the test below checks).
+//! slots with the same bits (the test below checks); they differ only for a separation that
+//! is not a number, which the guard never lets through.
 
 use super::lanes::{self, Batch, CAP};
 use super::periodic::Periodic;
