@@ -207,3 +207,34 @@ fn a_run_into_closed_pipes_still_writes_its_outputs() {
     assert!(s["steps"].as_u64().unwrap() > 0);
     assert!(out.join("drop.h5").exists());
 }
+
+/// `check` names the plane test when the engine uses it: the plate's five planes, not the
+/// beds' single floor, nor the drum's cylinder.
+#[test]
+fn check_names_the_plane_wall_test_only_for_several_planes() {
+    let note = |deck: &str| {
+        let out = demdeck()
+            .args(["check", deck])
+            .current_dir(root())
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{deck}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let text = String::from_utf8_lossy(&out.stdout).into_owned();
+        text.lines()
+            .find(|l| l.contains("wall test:"))
+            .map(str::trim)
+            .map(String::from)
+    };
+    assert_eq!(
+        note("decks/vibrating_plate.deck").as_deref(),
+        Some(
+            "wall test: the 5 planes four at a time; a particle away from all of them skips the plane loop"
+        )
+    );
+    assert_eq!(note("decks/bench/bed.deck"), None);
+    assert_eq!(note("decks/drum.deck"), None);
+}

@@ -746,6 +746,20 @@ pub fn plan_of(scene: &Scene) -> Plan {
             moving.join(", ")
         ),
     });
+    // As the engine's `PlaneLanes` decides: several facets (mesh walls have none of their
+    // own), every one a plane.
+    let facet_walls: Vec<&WallShape> = (scene.walls.values())
+        .map(|w| &w.shape)
+        .filter(|s| !matches!(s, WallShape::Mesh { .. }))
+        .collect();
+    let planes =
+        facet_walls.len() > 1 && (facet_walls.iter()).all(|s| matches!(s, WallShape::Plane { .. }));
+    if planes {
+        notes.push(format!(
+            "wall test: the {} planes four at a time; a particle away from all of them skips the plane loop",
+            facet_walls.len()
+        ));
+    }
     let axes: Vec<&str> = ["x", "y", "z"]
         .into_iter()
         .zip(scene.periodic)
