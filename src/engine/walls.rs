@@ -90,6 +90,8 @@ pub struct FacetRef {
 #[derive(Clone, Default)]
 pub struct PlaneLanes {
     all_planes: bool,
+    /// The CPU has AVX2 (checked at `fill`).
+    avx2: bool,
     groups: Vec<PlaneGroup>,
 }
 
@@ -105,6 +107,10 @@ impl PlaneLanes {
     /// The planes of `facets` (none unless all of several are planes).
     pub fn fill(&mut self, facets: &[FacetRef]) {
         self.groups.clear();
+        #[cfg(target_arch = "x86_64")]
+        {
+            self.avx2 = std::arch::is_x86_feature_detected!("avx2");
+        }
         // One plane is as cheap to test in the loop.
         self.all_planes = facets.len() > 1 && facets.iter().all(|f| f.plane.is_some());
         if !self.all_planes {
@@ -130,13 +136,32 @@ impl PlaneLanes {
     /// else whether some distance is below `r` (or not a number), as the loop tests it.
     #[inline(always)]
     pub fn near(&self, x: &Vec3, r: Real) -> bool {
-        !self.all_planes
-            || self.groups.iter().any(|g| {
-                let rel = |a: usize| (F4::splat(x[a]) - g.p[a]) * g.n[a];
-                let d = (rel(0) + rel(1)) + rel(2);
-                let far = (0..4).fold(0, |m, l| m | (u32::from(d.0[l] >= r) << l));
-                !far & g.live != 0
-            })
+        if !self.all_planes {
+            return true;
+        }
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU has AVX2.
+            return unsafe { self.near_avx2(x, r) };
+        }
+        self.groups.iter().any(|g| g.near(x, r))
+    }
+
+    /// The same lanes in 256-bit registers (without, they go one double at a time).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn near_avx2(&self, x: &Vec3, r: Real) -> bool {
+        self.groups.iter().any(|g| g.near(x, r))
+    }
+}
+
+impl PlaneGroup {
+    #[inline(always)]
+    fn near(&self, x: &Vec3, r: Real) -> bool {
+        let rel = |a: usize| (F4::splat(x[a]) - self.p[a]) * self.n[a];
+        let d = (rel(0) + rel(1)) + rel(2);
+        let far = (0..4).fold(0, |m, l| m | (u32::from(d.0[l] >= r) << l));
+        !far & self.live != 0
     }
 }
 
