@@ -8,7 +8,6 @@
 //! The force pass gathers the touching pairs of several rows into a [`Batch`] (inputs in
 //! columns of lanes), runs [`law`] over it, and applies the results in lane order.
 
-use super::periodic::Periodic;
 use crate::math::{Lane, Real, Vec3};
 use crate::scene::PairParams;
 use std::ops::{Add, Div, Mul, Neg, Sub};
@@ -336,17 +335,6 @@ impl Batch {
             dst: [0; CAP],
         }
     }
-}
-
-/// Separations x_i - x_j of four pairs (the minimum image with periodic axes, `P`), by
-/// axis, and their squares: the scalar `Periodic::image` and `norm_squared` per lane.
-#[inline(always)]
-pub fn separation4<const P: bool>(per: &Periodic, xi: [Vec3; 4], xj: [Vec3; 4]) -> ([F4; 3], F4) {
-    let d: [F4; 3] = std::array::from_fn(|a| {
-        let d = F4(std::array::from_fn(|l| xi[l][a])) - F4(std::array::from_fn(|l| xj[l][a]));
-        if P { per.image_axis(a, d) } else { d }
-    });
-    (d, d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
 }
 
 /// Lanes `q0..b.n`'s motion inputs from their particles `b.row` (i) and `b.part` (j) and

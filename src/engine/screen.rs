@@ -11,7 +11,7 @@
 //! slots with the same bits (the test below checks); they differ only for a separation that
 //! is not a number, which the guard never lets through.
 
-use super::lanes::{self, Batch, CAP};
+use super::lanes::{self, Batch, CAP, F4};
 use super::periodic::Periodic;
 use crate::math::{Real, Vec3};
 
@@ -59,7 +59,7 @@ fn plain<const T: bool, const P: bool>(
     while g < end && n + 4 <= CAP {
         let at: [usize; 4] = std::array::from_fn(|m| (g + m).min(end - 1));
         let (i, j) = (at.map(|s| r.pi[s] as usize), at.map(|s| r.pj[s] as usize));
-        let (d, dist2) = lanes::separation4::<P>(r.per, i.map(|i| r.x[i]), j.map(|j| r.x[j]));
+        let (d, dist2) = separation4::<P>(r.per, i.map(|i| r.x[i]), j.map(|j| r.x[j]));
         for m in 0..4 {
             let rs = r.radius[i[m]] + r.radius[j[m]];
             let live = if g + m < end { u64::MAX } else { 0 };
@@ -81,6 +81,17 @@ fn plain<const T: bool, const P: bool>(
     }
     b.n = n;
     g
+}
+
+/// Separations x_i - x_j of four pairs (the minimum image with periodic axes, `P`), by
+/// axis, and their squares: the scalar `Periodic::image` and `norm_squared` per lane.
+#[inline(always)]
+fn separation4<const P: bool>(per: &Periodic, xi: [Vec3; 4], xj: [Vec3; 4]) -> ([F4; 3], F4) {
+    let d: [F4; 3] = std::array::from_fn(|a| {
+        let d = F4(std::array::from_fn(|l| xi[l][a])) - F4(std::array::from_fn(|l| xj[l][a]));
+        if P { per.image_axis(a, d) } else { d }
+    });
+    (d, d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
 }
 
 /// All bits set if `dist2 < rs2`, else none, from the sign of the difference (exact: it
