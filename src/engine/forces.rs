@@ -90,7 +90,7 @@ pub struct Pass<'a> {
     pub walls: &'a [WallGeom],
     /// The live walls' facets in wall order ([`WallGeom::facets`]).
     pub facets: &'a [FacetRef],
-    /// The same facets four at a time when all are planes.
+    /// The same facets four at a time, when there are several and all are planes.
     pub planes: &'a PlaneLanes,
     pub gravity: Vec3,
     /// Wall-history slots per particle, mesh-history slots per particle.

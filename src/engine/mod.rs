@@ -61,7 +61,7 @@ pub struct Engine<'a> {
     walls: Vec<WallGeom>,
     /// The live walls' facets at their current pose, made at each force pass.
     facets: Vec<FacetRef>,
-    /// Their planes four at a time, when all are planes.
+    /// Their planes four at a time, when there are several and all are planes.
     planes: PlaneLanes,
     /// Some wall has motion laws (otherwise no pose is evaluated at all).
     any_moving: bool,

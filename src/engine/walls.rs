@@ -82,11 +82,11 @@ pub struct FacetRef {
     pub plane: Option<(Vec3, Vec3)>,
 }
 
-/// The facets' planes four at a time, when every live facet is a plane (and there are
-/// several): a particle's
-/// distances to all of them at once tell whether it is within reach of any, so that the
-/// facet loop runs only for particles near a wall or touching one the step before (whose
-/// histories may need clearing). The distances are `facet_of`'s, operation for operation.
+/// The facets' planes four at a time, when there are several live facets and every one is
+/// a plane: a particle's distances to all of them at once tell whether it is within reach
+/// of any, so that the facet loop runs only for particles near a wall or touching one the
+/// step before (whose histories may need clearing). The distances are `facet_of`'s,
+/// operation for operation. `demdeck check` states the same rule (scene/build.rs).
 #[derive(Clone, Default)]
 pub struct PlaneLanes {
     all_planes: bool,
@@ -132,7 +132,7 @@ impl PlaneLanes {
         }
     }
 
-    /// Whether a facet may be within `r` of `x`: always unless every facet is a plane,
+    /// Whether a facet may be within `r` of `x`: always when the lanes are not in use,
     /// else whether some distance is below `r` (or not a number), as the loop tests it.
     #[inline(always)]
     pub fn near(&self, x: &Vec3, r: Real) -> bool {
