@@ -240,6 +240,7 @@ impl Cursor {
             per: c.per,
             x: k.x,
             radius: k.radius,
+            rs: c.plan.uniform_sphere.map(|(r, _)| r + r),
             pi: l.pi,
             pj: l.pj,
         };
@@ -248,9 +249,11 @@ impl Cursor {
         for q in q0..b.n {
             let s = b.slot[q] as usize;
             let (i, j) = (l.pi[s] as usize, l.pj[s] as usize);
-            lanes::set(&mut b.ri, q, k.radius[i]);
-            lanes::set(&mut b.rj, q, k.radius[j]);
-            lanes::set(&mut b.inv_i, q, k.inv_inertia[i] + k.inv_inertia[j]);
+            if !b.sized {
+                lanes::set(&mut b.ri, q, k.radius[i]);
+                lanes::set(&mut b.rj, q, k.radius[j]);
+                lanes::set(&mut b.inv_i, q, k.inv_inertia[i] + k.inv_inertia[j]);
+            }
             if b.uniform.is_none() {
                 // Lists hold only pairs with a law; a pair without one would get zero
                 // constants, so no force.
@@ -359,7 +362,7 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
     };
     let (nf, ms) = (c.n_facets, c.mesh_slots);
     let (mut pairs, mut walls, mut bad) = (Worst::NONE, Worst::NONE, None);
-    let mut batch = Batch::new(c.plan.uniform_pair);
+    let mut batch = Batch::new(c.plan.uniform_pair).sized(c.plan.uniform_sphere);
     // Non-touching slots of later zones give nothing.
     z.cross.fill(SlotForce::default());
     let mut cur = Cursor::new(&z);
@@ -454,7 +457,10 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
     }
     let (vr, wr) = (&*v, &*w);
     let zone = |mut z: ZoneTask| {
-        let (mut worst, mut batch) = (Worst::NONE, Batch::new(c.plan.uniform_pair));
+        let (mut worst, mut batch) = (
+            Worst::NONE,
+            Batch::new(c.plan.uniform_pair).sized(c.plan.uniform_sphere),
+        );
         z.cross.fill(SlotForce::default());
         let mut cur = Cursor::new(&z);
         while cur.done < z.z1 {

@@ -229,6 +229,8 @@ pub struct Batch {
     pub ri: Col,
     pub rj: Col,
     pub inv_i: Col,
+    /// `ri`, `rj` and `inv_i` hold every lane's values (one sphere size, [`Batch::sized`]).
+    pub sized: bool,
     pub hist: Col3,
     /// The pair's parameters: `uniform` for every lane when all pairs share them, else
     /// per lane in the columns.
@@ -298,6 +300,16 @@ impl Batch {
         self.flags[q] = flags_of(p);
     }
 
+    /// With one sphere size `(radius, 1/I)` for all particles, its columns filled once.
+    pub fn sized(mut self, size: Option<(Real, Real)>) -> Batch {
+        if let Some((r, inv_i)) = size {
+            (self.ri, self.rj, self.inv_i) =
+                (Col([r; CAP]), Col([r; CAP]), Col([inv_i + inv_i; CAP]));
+            self.sized = true;
+        }
+        self
+    }
+
     pub fn new(uniform: Option<PairParams>) -> Batch {
         let z = Col([0.0; CAP]);
         Batch {
@@ -310,6 +322,7 @@ impl Batch {
             ri: z,
             rj: z,
             inv_i: z,
+            sized: false,
             hist: [z; 3],
             uniform,
             kn: z,

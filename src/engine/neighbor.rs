@@ -398,6 +398,7 @@ mod tests {
             n_types: 1,
             pair: vec![Some(PairParams::default())],
             uniform_pair: Some(PairParams::default()),
+            uniform_sphere: None,
             n_walls: 0,
             wall: Vec::new(),
             tn_min: 1.0,

@@ -21,6 +21,8 @@ pub struct Reads<'a> {
     pub per: &'a Periodic,
     pub x: &'a [Vec3],
     pub radius: &'a [Real],
+    /// The radius sum of every pair, when all particles have one size.
+    pub rs: Option<Real>,
     pub pi: &'a [u32],
     pub pj: &'a [u32],
 }
@@ -61,7 +63,7 @@ fn plain<const T: bool, const P: bool>(
         let (i, j) = (at.map(|s| r.pi[s] as usize), at.map(|s| r.pj[s] as usize));
         let (d, dist2) = separation4::<P>(r.per, i.map(|i| r.x[i]), j.map(|j| r.x[j]));
         for m in 0..4 {
-            let rs = r.radius[i[m]] + r.radius[j[m]];
+            let rs = (r.rs).unwrap_or_else(|| r.radius[i[m]] + r.radius[j[m]]);
             let live = if g + m < end { u64::MAX } else { 0 };
             let touch = touch_mask(dist2.0[m], rs * rs) & live;
             // n + m < CAP: masking changes nothing but drops the bounds checks.
@@ -174,6 +176,7 @@ mod avx2 {
             *c = (_mm256_set1_pd(r.per.inv[a]), _mm256_set1_pd(r.per.len[a]));
         }
         let round = _mm256_set1_pd(ROUND);
+        let rs_all = r.rs.map(|rs| _mm256_set1_pd(rs));
         let (mut g, mut n) = (s, b.n);
         while g + 4 <= end && n + 4 <= CAP {
             let (ig, jg) = (&pi[g..g + 4], &pj[g..g + 4]);
@@ -188,9 +191,15 @@ mod avx2 {
                     *da = image(*da, pa, round);
                 }
             }
-            let rs: [Real; 4] =
-                std::array::from_fn(|m| r.radius[ig[m] as usize] + r.radius[jg[m] as usize]);
-            let rs = _mm256_setr_pd(rs[0], rs[1], rs[2], rs[3]);
+            let rs = match rs_all {
+                Some(rs) => rs,
+                None => {
+                    let rs: [Real; 4] = std::array::from_fn(|m| {
+                        r.radius[ig[m] as usize] + r.radius[jg[m] as usize]
+                    });
+                    _mm256_setr_pd(rs[0], rs[1], rs[2], rs[3])
+                }
+            };
             let dist2 = _mm256_add_pd(
                 _mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])),
                 _mm256_mul_pd(d[2], d[2]),
@@ -244,7 +253,8 @@ mod tests {
 
     /// Random spheres in a periodic box, every pair a slot: the AVX2 and the lane-by-lane
     /// screens keep the same slots with the same separations and clear the same histories,
-    /// stopping where the batch is full.
+    /// stopping where the batch is full; with one size, the broadcast radius sum keeps the
+    /// same slots as the radii loaded per slot.
     #[test]
     fn both_screens_keep_the_same_slots_with_the_same_bits() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
@@ -257,18 +267,6 @@ mod tests {
             },
             [true, true, false],
         );
-        let x: Vec<Vec3> = (0..n)
-            .map(|_| {
-                Vec3::new(
-                    rng.random::<Real>() * 0.02,
-                    rng.random::<Real>() * 0.02,
-                    rng.random::<Real>() * 0.05,
-                )
-            })
-            .collect();
-        let radius: Vec<Real> = (0..n)
-            .map(|_| 0.002 + 0.003 * rng.random::<Real>())
-            .collect();
         let (mut pi, mut pj) = (vec![], vec![]);
         for i in 0..n as u32 {
             for j in i + 1..n as u32 {
@@ -279,23 +277,16 @@ mod tests {
         let hist0: Vec<Vec3> = (0..pi.len())
             .map(|s| Vec3::repeat(s as Real + 1.0))
             .collect();
-        let r = Reads {
-            per: &per,
-            x: &x,
-            radius: &radius,
-            pi: &pi,
-            pj: &pj,
-        };
         // Screen everything in batches, from an odd start and to an odd end, as the pass does.
-        let screen_all = |vector: bool| {
+        let screen_all = |r: &Reads, vector: bool| {
             let mut hist = hist0.clone();
             let (mut out, mut s, end) = (vec![], 3, pi.len() - 2);
             while s < end {
                 let mut b = Batch::new(None);
                 let s1 = if vector {
-                    run::<true, true>(&r, (s, end), (&mut hist, 0), &mut b)
+                    run::<true, true>(r, (s, end), (&mut hist, 0), &mut b)
                 } else {
-                    plain::<true, true>(&r, (s, end), (&mut hist, 0), &mut b)
+                    plain::<true, true>(r, (s, end), (&mut hist, 0), &mut b)
                 };
                 assert!(s1 > s);
                 for q in 0..b.n {
@@ -306,21 +297,56 @@ mod tests {
             }
             (out, hist)
         };
-        let (plain_out, plain_hist) = screen_all(false);
-        let (vec_out, vec_hist) = screen_all(true);
-        let kept = plain_out.len();
-        assert!(
-            kept > 50 && kept < pi.len() / 2,
-            "{kept} of {} kept",
-            pi.len()
-        );
-        assert_eq!(plain_out, vec_out);
-        assert_eq!(plain_hist, vec_hist);
-        // Kept slots keep their history, the others' is cleared, outside the range untouched.
-        let kept_slots: std::collections::HashSet<u32> = plain_out.iter().map(|k| k.0).collect();
-        for (s, h) in plain_hist.iter().enumerate() {
-            let stays = s < 3 || s >= pi.len() - 2 || kept_slots.contains(&(s as u32));
-            assert_eq!(*h == hist0[s], stays, "slot {s}");
+        for one_size in [false, true] {
+            let x: Vec<Vec3> = (0..n)
+                .map(|_| {
+                    Vec3::new(
+                        rng.random::<Real>() * 0.02,
+                        rng.random::<Real>() * 0.02,
+                        rng.random::<Real>() * 0.05,
+                    )
+                })
+                .collect();
+            let r0 = 0.0035;
+            let radius: Vec<Real> = (0..n)
+                .map(|_| match one_size {
+                    true => r0,
+                    false => 0.002 + 0.003 * rng.random::<Real>(),
+                })
+                .collect();
+            let loaded = Reads {
+                per: &per,
+                x: &x,
+                radius: &radius,
+                rs: None,
+                pi: &pi,
+                pj: &pj,
+            };
+            let r = Reads {
+                rs: one_size.then_some(r0 + r0),
+                ..loaded
+            };
+            let (plain_out, plain_hist) = screen_all(&r, false);
+            let (vec_out, vec_hist) = screen_all(&r, true);
+            let kept = plain_out.len();
+            assert!(
+                kept > 50 && kept < pi.len() / 2,
+                "{kept} of {} kept",
+                pi.len()
+            );
+            assert_eq!(plain_out, vec_out);
+            assert_eq!(plain_hist, vec_hist);
+            if one_size {
+                assert_eq!((plain_out.clone(), plain_hist.clone()), screen_all(&loaded, true));
+            }
+            // Kept slots keep their history, the others' is cleared, outside the range
+            // untouched.
+            let kept_slots: std::collections::HashSet<u32> =
+                plain_out.iter().map(|k| k.0).collect();
+            for (s, h) in plain_hist.iter().enumerate() {
+                let stays = s < 3 || s >= pi.len() - 2 || kept_slots.contains(&(s as u32));
+                assert_eq!(*h == hist0[s], stays, "slot {s}");
+            }
         }
     }
 }

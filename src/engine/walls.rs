@@ -612,6 +612,7 @@ mod tests {
             n_types: 1,
             pair: vec![None],
             uniform_pair: None,
+            uniform_sphere: None,
             n_walls: 1,
             wall: vec![Some(PairParams::default())],
             tn_min: 1.0,

@@ -789,6 +789,21 @@ pub fn plan_of(scene: &Scene) -> Plan {
     } else {
         "clumps: off, sphere-only kernel (no body indirection)".to_string()
     });
+    // A particle's radius and 1/I are its template's (State::push).
+    let mut templates = scene.templates.values();
+    let uniform_sphere = match templates.next() {
+        Some(t) if !clumps && templates.all(|u| (u.radius, u.inertia) == (t.radius, t.inertia)) => {
+            Some((t.radius, 1.0 / t.inertia))
+        }
+        _ => None,
+    };
+    notes.push(match uniform_sphere {
+        Some(_) => {
+            "sphere size: one radius and inertia for every particle (broadcast in the pair kernel)"
+                .to_string()
+        }
+        None => "sphere size: per particle (loaded per contact)".to_string(),
+    });
     Plan {
         rolling,
         tangential,
@@ -796,6 +811,7 @@ pub fn plan_of(scene: &Scene) -> Plan {
         n_types,
         pair,
         uniform_pair,
+        uniform_sphere,
         n_walls,
         wall,
         tn_min,

@@ -22,6 +22,9 @@ pub struct Plan {
     /// Every template pair has a law and all have the same constants: the pair kernel
     /// broadcasts them instead of loading them per contact.
     pub uniform_pair: Option<PairParams>,
+    /// Every particle is a sphere of one radius and inertia, `(radius, 1/I)`: the pair pass
+    /// broadcasts them instead of gathering them per contact.
+    pub uniform_sphere: Option<(Real, Real)>,
     /// Per (template, wall) constants: `wall[t * n_walls + w]`.
     pub n_walls: usize,
     pub wall: Vec<Option<PairParams>>,
