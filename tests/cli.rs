@@ -239,7 +239,7 @@ fn check_names_the_plane_wall_test_only_for_several_planes() {
     assert_eq!(note("decks/drum.deck"), None);
 }
 
-/// `check` names the one-size pair kernel for a scene of one sphere size only: the bed of
+/// `check` names the one-size kernels for a scene of one sphere template only: the bed of
 /// 5 mm spheres, not the mix of three sizes, nor the clumps.
 #[test]
 fn check_names_the_one_size_kernel_only_for_one_sphere_size() {
@@ -258,8 +258,8 @@ fn check_names_the_one_size_kernel_only_for_one_sphere_size() {
         let line = text.lines().find(|l| l.contains("sphere size:"));
         line.map(|l| l.trim().to_string()).unwrap_or_default()
     };
-    let one = "sphere size: one radius and inertia for every particle (broadcast in the pair kernel)";
-    let per = "sphere size: per particle (loaded per contact)";
+    let one = "sphere size: one template, one size (radius, mass and inertia broadcast, not loaded per particle)";
+    let per = "sphere size: per particle (loaded per contact and particle)";
     assert_eq!(note("decks/bench/bed.deck"), one);
     assert_eq!(note("decks/bench/mix.deck"), per);
     assert_eq!(note("decks/bench/clumps.deck"), per);

@@ -240,7 +240,7 @@ impl Cursor {
             per: c.per,
             x: k.x,
             radius: k.radius,
-            rs: c.plan.uniform_sphere.map(|(r, _)| r + r),
+            rs: c.plan.uniform_sphere.map(|s| s.radius + s.radius),
             pi: l.pi,
             pj: l.pj,
         };
@@ -362,7 +362,8 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
     };
     let (nf, ms) = (c.n_facets, c.mesh_slots);
     let (mut pairs, mut walls, mut bad) = (Worst::NONE, Worst::NONE, None);
-    let mut batch = Batch::new(c.plan.uniform_pair).sized(c.plan.uniform_sphere);
+    let mut batch = Batch::new(c.plan.uniform_pair)
+        .sized(c.plan.uniform_sphere.map(|s| (s.radius, s.inv_inertia)));
     // Non-touching slots of later zones give nothing.
     z.cross.fill(SlotForce::default());
     let mut cur = Cursor::new(&z);
@@ -459,7 +460,8 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
     let zone = |mut z: ZoneTask| {
         let (mut worst, mut batch) = (
             Worst::NONE,
-            Batch::new(c.plan.uniform_pair).sized(c.plan.uniform_sphere),
+            Batch::new(c.plan.uniform_pair)
+                .sized(c.plan.uniform_sphere.map(|s| (s.radius, s.inv_inertia))),
         );
         z.cross.fill(SlotForce::default());
         let mut cur = Cursor::new(&z);
@@ -539,7 +541,15 @@ fn finish<const T: bool, const R: bool>(
     // next load straddled, a store-forwarding stall per particle (a fifth of a contact-free
     // pass).
     let x = &k.x[i];
-    let (r, tpl, inv_i) = (k.radius[i], k.template[i], k.inv_inertia[i]);
+    let (r, tpl, inv_i, (m, inv_m)) = match c.plan.uniform_sphere {
+        Some(s) => (s.radius, 0, s.inv_inertia, (s.mass, s.inv_mass)),
+        None => (
+            k.radius[i],
+            k.template[i],
+            k.inv_inertia[i],
+            (k.mass[i], k.inv_mass[i]),
+        ),
+    };
     let dt = c.plan.dt;
     let before = worst.count;
     // A particle off every wall, and off them the step before (its histories are zero),
@@ -579,6 +589,6 @@ fn finish<const T: bool, const R: bool>(
         });
     }
     *touch = worst.count > before;
-    *f += k.mass[i] * c.gravity;
-    c.kick && integrate::kick(x, (v, w), (f, t), (k.inv_mass[i], inv_i), dt)
+    *f += m * c.gravity;
+    c.kick && integrate::kick(x, (v, w), (f, t), (inv_m, inv_i), dt)
 }

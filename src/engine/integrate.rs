@@ -21,6 +21,7 @@ pub fn initial(
     per: &Periodic,
     dt: Real,
     chunk: usize,
+    one: Option<(Real, Real)>,
 ) -> (Real, usize) {
     let h = 0.5 * dt;
     let State {
@@ -45,12 +46,11 @@ pub fn initial(
         .enumerate()
         .map(|(b, (x, v, w, xb))| {
             let r = b * chunk..b * chunk + x.len();
-            let own = (
-                &f[r.clone()],
-                &torque[r.clone()],
-                &inv_mass[r.clone()],
-                &inv_inertia[r],
-            );
+            let inv = match one {
+                Some((m, i)) => Inverse::One(m, i),
+                None => Inverse::Each(&inv_mass[r.clone()], &inv_inertia[r.clone()]),
+            };
+            let own = (&f[r.clone()], &torque[r], inv);
             drift((x, v, w, xb), own, (removal, per), (h, dt))
         })
         .reduce(|| (0.0, 0), |a, b| (a.0.max(b.0), a.1 + b.1))
@@ -64,7 +64,33 @@ type Moving<'a> = (
     &'a mut [Vec3],
 );
 /// Forces, torques, inverse masses and inertias of the same chunk.
-type Pushes<'a> = (&'a [Vec3], &'a [Vec3], &'a [Real], &'a [Real]);
+type Pushes<'a> = (&'a [Vec3], &'a [Vec3], Inverse<'a>);
+
+/// Inverse masses and inertias: per particle, or one pair for all (one sphere size).
+#[derive(Clone, Copy)]
+enum Inverse<'a> {
+    Each(&'a [Real], &'a [Real]),
+    One(Real, Real),
+}
+
+impl Inverse<'_> {
+    /// Particle k's (1/m, 1/I).
+    #[inline(always)]
+    fn at(&self, k: usize) -> (Real, Real) {
+        match *self {
+            Inverse::Each(m, i) => (m[k], i[k]),
+            Inverse::One(m, i) => (m, i),
+        }
+    }
+
+    /// Whether it holds `n` particles' values.
+    fn holds(&self, n: usize) -> bool {
+        match self {
+            Inverse::Each(m, i) => m.len() == n && i.len() == n,
+            Inverse::One(..) => true,
+        }
+    }
+}
 
 /// [`initial`] over one chunk: (largest squared displacement, particles outside).
 #[inline(always)]
@@ -80,15 +106,14 @@ fn drift(m: Moving, k: Pushes, bounds: (&Aabb, &Periodic), steps: (Real, Real)) 
 #[inline(always)]
 fn drift_plain(
     (x, v, w, xb): Moving,
-    (f, t, im, ii): Pushes,
+    (f, t, inv): Pushes,
     (removal, per): (&Aabb, &Periodic),
     (h, dt): (Real, Real),
 ) -> (Real, usize) {
     let (mut disp2, mut out) = (0.0, 0);
-    let kicks = f.iter().zip(t).zip(im.iter().zip(ii));
-    for (((x, v), (w, xb)), ((f, t), (im, ii))) in
-        x.iter_mut().zip(v).zip(w.iter_mut().zip(xb)).zip(kicks)
-    {
+    let moving = x.iter_mut().zip(v).zip(w.iter_mut().zip(xb));
+    for (k, (((x, v), (w, xb)), (f, t))) in moving.zip(f.iter().zip(t)).enumerate() {
+        let (im, ii) = inv.at(k);
         // Worked on in registers and stored once (reloading what was just stored costs a
         // store-to-load forward per particle).
         let nv = *v + f * (h * im);
@@ -118,13 +143,13 @@ mod avx2 {
     #[target_feature(enable = "avx2")]
     pub fn drift(
         (x, v, w, xb): Moving,
-        (f, t, im, ii): Pushes,
+        (f, t, inv): Pushes,
         (removal, per): (&Aabb, &Periodic),
         (h, dt): (Real, Real),
     ) -> (Real, usize) {
         let n = x.len();
         assert!(v.len() == n && w.len() == n && xb.len() == n);
-        assert!(f.len() == n && t.len() == n && im.len() == n && ii.len() == n);
+        assert!(f.len() == n && t.len() == n && inv.holds(n));
         // Wrapped along periodic axes only: the others' bounds infinite.
         let wrap_at = |b: Vec3, far: Real| {
             _mm256_setr_pd(
@@ -142,14 +167,15 @@ mod avx2 {
         let vdt = _mm256_set1_pd(dt);
         let (mut disp2, mut out) = (0.0, 0);
         for k in 0..n {
+            let (im, ii) = inv.at(k);
             let nv = _mm256_add_pd(
                 load3(&v[k]),
-                _mm256_mul_pd(load3(&f[k]), _mm256_set1_pd(h * im[k])),
+                _mm256_mul_pd(load3(&f[k]), _mm256_set1_pd(h * im)),
             );
             let mut p = _mm256_add_pd(load3(&x[k]), _mm256_mul_pd(nv, vdt));
             let nw = _mm256_add_pd(
                 load3(&w[k]),
-                _mm256_mul_pd(load3(&t[k]), _mm256_set1_pd(h * ii[k])),
+                _mm256_mul_pd(load3(&t[k]), _mm256_set1_pd(h * ii)),
             );
             store3(&mut w[k], nw);
             store3(&mut v[k], nv);
@@ -238,10 +264,10 @@ mod tests {
             (0..n).map(|_| 1e4 * rng.random::<Real>()).collect(),
             (0..n).map(|_| 1e9 * rng.random::<Real>()).collect(),
         );
-        let run = |plain: bool| {
+        let run = |plain: bool, inv: Inverse| {
             let (mut x, mut v, mut w, mut xb) = (x.clone(), v.clone(), w.clone(), xb.clone());
             let m = (&mut x[..], &mut v[..], &mut w[..], &mut xb[..]);
-            let k = (&f[..], &t[..], &im[..], &ii[..]);
+            let k = (&f[..], &t[..], inv);
             let steps = (0.5e-4, 1e-4);
             let r = if plain {
                 drift_plain(m, k, (&domain, &per), steps)
@@ -255,8 +281,15 @@ mod tests {
             };
             (r.0.to_bits(), r.1, bits(&x), bits(&v), bits(&w), bits(&xb))
         };
-        let (plain, vector) = (run(true), run(false));
+        let each = Inverse::Each(&im, &ii);
+        let (plain, vector) = (run(true, each), run(false, each));
         assert_eq!(plain, vector);
+        // One mass and inertia for all, broadcast or loaded: the same bits.
+        let (im1, ii1) = (vec![im[0]; n], vec![ii[0]; n]);
+        let loaded = run(false, Inverse::Each(&im1, &ii1));
+        let one = Inverse::One(im[0], ii[0]);
+        assert_eq!(run(true, one), loaded);
+        assert_eq!(run(false, one), loaded);
         // Some particles left along z, some wrapped (their build positions shifted).
         assert!(plain.1 > 10 && plain.1 < n / 2, "{} outside", plain.1);
         let shifted = xb

@@ -337,7 +337,10 @@ mod tests {
             assert_eq!(plain_out, vec_out);
             assert_eq!(plain_hist, vec_hist);
             if one_size {
-                assert_eq!((plain_out.clone(), plain_hist.clone()), screen_all(&loaded, true));
+                assert_eq!(
+                    (plain_out.clone(), plain_hist.clone()),
+                    screen_all(&loaded, true)
+                );
             }
             // Kept slots keep their history, the others' is cleared, outside the range
             // untouched.

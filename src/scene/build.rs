@@ -4,7 +4,7 @@
 use super::args::Args;
 use super::contact::{ContactTable, PairLaw, PairParams, kappa};
 use super::motion::{Motion, MotionKind};
-use super::plan::Plan;
+use super::plan::{OneSize, Plan};
 use super::registry::{self, COMMANDS};
 use super::{
     Aabb, Amount, Dump, Insert, Material, MaterialId, Measure, Restart, Scene, Stage, Template,
@@ -789,20 +789,19 @@ pub fn plan_of(scene: &Scene) -> Plan {
     } else {
         "clumps: off, sphere-only kernel (no body indirection)".to_string()
     });
-    // A particle's radius and 1/I are its template's (State::push).
-    let mut templates = scene.templates.values();
-    let uniform_sphere = match templates.next() {
-        Some(t) if !clumps && templates.all(|u| (u.radius, u.inertia) == (t.radius, t.inertia)) => {
-            Some((t.radius, 1.0 / t.inertia))
-        }
+    let uniform_sphere = match scene.templates.values().collect::<Vec<_>>()[..] {
+        [t] if t.clump.is_none() => Some(OneSize {
+            radius: t.radius,
+            mass: t.mass,
+            inv_mass: 1.0 / t.mass,
+            inv_inertia: 1.0 / t.inertia,
+        }),
         _ => None,
     };
     notes.push(match uniform_sphere {
-        Some(_) => {
-            "sphere size: one radius and inertia for every particle (broadcast in the pair kernel)"
-                .to_string()
-        }
-        None => "sphere size: per particle (loaded per contact)".to_string(),
+        Some(_) => "sphere size: one template, one size (radius, mass and inertia broadcast, not loaded per particle)"
+            .to_string(),
+        None => "sphere size: per particle (loaded per contact and particle)".to_string(),
     });
     Plan {
         rolling,

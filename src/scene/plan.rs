@@ -22,9 +22,10 @@ pub struct Plan {
     /// Every template pair has a law and all have the same constants: the pair kernel
     /// broadcasts them instead of loading them per contact.
     pub uniform_pair: Option<PairParams>,
-    /// Every particle is a sphere of one radius and inertia, `(radius, 1/I)`: the pair pass
-    /// broadcasts them instead of gathering them per contact.
-    pub uniform_sphere: Option<(Real, Real)>,
+    /// The scene has one template, a sphere: every particle has its radius, mass and
+    /// inertia, and the passes broadcast them instead of loading them per contact or
+    /// particle.
+    pub uniform_sphere: Option<OneSize>,
     /// Per (template, wall) constants: `wall[t * n_walls + w]`.
     pub n_walls: usize,
     pub wall: Vec<Option<PairParams>>,
@@ -34,6 +35,16 @@ pub struct Plan {
     pub dt: Real,
     /// Human-readable decisions, one line each ("rolling friction: off, no pair sets muroll").
     pub notes: Vec<String>,
+}
+
+/// The one sphere template's radius, mass and inertia, as the state holds them
+/// (`State::push`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OneSize {
+    pub radius: Real,
+    pub mass: Real,
+    pub inv_mass: Real,
+    pub inv_inertia: Real,
 }
 
 impl Plan {
