@@ -242,7 +242,7 @@ fn check_names_the_plane_wall_test_only_for_several_planes() {
 /// `check` names the one-size kernels for a scene of one sphere template only: the bed of
 /// 5 mm spheres, not the mix of three sizes, nor the clumps.
 #[test]
-fn check_names_the_one_size_kernel_only_for_one_sphere_size() {
+fn check_names_the_one_size_kernels_only_for_one_sphere_template() {
     let note = |deck: &str| {
         let out = demdeck()
             .args(["check", deck])
