@@ -55,6 +55,7 @@ impl Engine<'_> {
             n_facets: _,
             nl,
             cross_forces: _,
+            batches: _,
             wall_hist,
             has_mesh: _,
             mesh_slots: _,

@@ -112,6 +112,9 @@ pub struct Arrays<'a> {
     pub wall_touch: &'a mut [bool],
     /// Cross buffer of the zoned passes (resized there).
     pub cross: &'a mut Vec<SlotForce>,
+    /// One batch per zone, kept between passes (23 KB each: zeroing them per pass was a
+    /// third of a small scene's memset).
+    pub batches: &'a mut Vec<Batch>,
 }
 
 /// What a pass found: pair and wall contacts, and the first particle whose kicked state is
@@ -362,15 +365,14 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
     };
     let (nf, ms) = (c.n_facets, c.mesh_slots);
     let (mut pairs, mut walls, mut bad) = (Worst::NONE, Worst::NONE, None);
-    let mut batch = Batch::new(c.plan.uniform_pair)
-        .sized(c.plan.uniform_sphere.map(|s| (s.radius, s.inv_inertia)));
+    let batch = &mut batches(c, a.batches, 1)[0];
     // Non-touching slots of later zones give nothing.
     z.cross.fill(SlotForce::default());
     let mut cur = Cursor::new(&z);
     let zoned = !nl.cin.is_empty();
     while cur.done < n {
-        cur.fill::<T, P>(c, &k, (v, w), &lists, &mut z, &mut batch);
-        for i in cur.apply::<T, R>(c, &mut z, &mut batch, &mut pairs) {
+        cur.fill::<T, P>(c, &k, (v, w), &lists, &mut z, batch);
+        for i in cur.apply::<T, R>(c, &mut z, batch, &mut pairs) {
             // One zone has no cross entries (and adding their zero sum changes no bit).
             if zoned {
                 let (fx, tx) = cross_terms(
@@ -400,6 +402,18 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
         bad,
         parallel: false,
     }
+}
+
+/// The first `n` kept batches, empty, made for this plan's constants where missing (lanes
+/// left from a previous pass are overwritten before they are read).
+fn batches<'b>(c: &Pass, kept: &'b mut Vec<Batch>, n: usize) -> &'b mut [Batch] {
+    while kept.len() < n {
+        let size = c.plan.uniform_sphere.map(|s| (s.radius, s.inv_inertia));
+        kept.push(Batch::new(c.plan.uniform_pair).sized(size));
+    }
+    let kept = &mut kept[..n];
+    kept.iter_mut().for_each(|b| b.n = 0);
+    kept
 }
 
 /// The j-side force and torque of a particle's cross entries, summed in entry order.
@@ -457,21 +471,18 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
         });
     }
     let (vr, wr) = (&*v, &*w);
-    let zone = |mut z: ZoneTask| {
-        let (mut worst, mut batch) = (
-            Worst::NONE,
-            Batch::new(c.plan.uniform_pair)
-                .sized(c.plan.uniform_sphere.map(|s| (s.radius, s.inv_inertia))),
-        );
+    let zone = |(mut z, batch): (ZoneTask, &mut Batch)| {
+        let mut worst = Worst::NONE;
         z.cross.fill(SlotForce::default());
         let mut cur = Cursor::new(&z);
         while cur.done < z.z1 {
-            cur.fill::<T, P>(c, &k, (vr, wr), &lists, &mut z, &mut batch);
-            cur.apply::<T, R>(c, &mut z, &mut batch, &mut worst);
+            cur.fill::<T, P>(c, &k, (vr, wr), &lists, &mut z, batch);
+            cur.apply::<T, R>(c, &mut z, batch, &mut worst);
         }
         worst
     };
-    let pairs = tasks
+    let batches = batches(c, a.batches, tasks.len());
+    let pairs = (tasks.into_iter().zip(batches).collect::<Vec<_>>())
         .into_par_iter()
         .map(zone)
         .reduce(|| Worst::NONE, Worst::merge);

@@ -217,6 +217,7 @@ pub const ROLLING_CAP: u64 = 4;
 pub const ROLLING_TORSION: u64 = 8;
 
 /// Touching pairs of the rows being evaluated, by lane.
+#[derive(Clone)]
 pub struct Batch {
     pub n: usize,
     /// Separation x_i - x_j, its square, v_i - v_j, the angular velocities, the radii,

@@ -73,6 +73,8 @@ pub struct Engine<'a> {
     nl: NeighborList,
     /// j-side share of each cross-zone pair slot, for the zoned force pass.
     cross_forces: Vec<SlotForce>,
+    /// The force pass's batches, one per zone.
+    batches: Vec<lanes::Batch>,
     /// Tangential history per particle and wall facet: row i is `i * n_facets ..`.
     wall_hist: Vec<Vec3>,
     /// Some wall is a mesh: `mesh_hist` then holds [`MESH_SLOTS`] slots per particle
@@ -142,6 +144,7 @@ impl<'a> Engine<'a> {
             n_facets: facet0.max(1),
             nl: NeighborList::default(),
             cross_forces: Vec::new(),
+            batches: Vec::new(),
             wall_hist: Vec::new(),
             wall_touch: Vec::new(),
             x_build: Vec::new(),

@@ -232,6 +232,7 @@ impl Engine<'_> {
             mesh_hist: &mut self.mesh_hist,
             wall_touch: &mut self.wall_touch,
             cross: &mut self.cross_forces,
+            batches: &mut self.batches,
         };
         let o = match (self.plan.tangential, self.plan.rolling, self.per.any) {
             (false, false, false) => forces::run::<false, false, false>(&pass, arrays),

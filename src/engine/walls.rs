@@ -95,12 +95,13 @@ pub struct PlaneLanes {
     groups: Vec<PlaneGroup>,
 }
 
-/// Up to four planes: points and unit normals by axis, and which lanes hold one.
+/// Up to four planes: points and unit normals by axis, and `pad`, 0 in the lanes that hold
+/// one and infinity in the others (their distance is then never below a radius).
 #[derive(Clone)]
 struct PlaneGroup {
     p: [F4; 3],
     n: [F4; 3],
-    live: u32,
+    pad: F4,
 }
 
 impl PlaneLanes {
@@ -121,12 +122,13 @@ impl PlaneLanes {
             let mut g = PlaneGroup {
                 p: [z; 3],
                 n: [z; 3],
-                live: (1 << c.len()) - 1,
+                pad: F4([Real::INFINITY; 4]),
             };
             for (l, (p, n)) in c.iter().filter_map(|f| f.plane).enumerate() {
                 for a in 0..3 {
                     (g.p[a].0[l], g.n[a].0[l]) = (p[a], n[a]);
                 }
+                g.pad.0[l] = 0.0;
             }
             self.groups.push(g);
         }
@@ -147,11 +149,26 @@ impl PlaneLanes {
         self.groups.iter().any(|g| g.near(x, r))
     }
 
-    /// The same lanes in 256-bit registers (without, they go one double at a time).
+    /// The groups' tests in 256-bit registers, their masks joined before the one branch
+    /// (a branch per group waited on each group's compare).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn near_avx2(&self, x: &Vec3, r: Real) -> bool {
-        self.groups.iter().any(|g| g.near(x, r))
+        use std::arch::x86_64::*;
+        let xs = [0, 1, 2].map(|a| _mm256_set1_pd(x[a]));
+        let rb = _mm256_set1_pd(r);
+        let load = |f: &F4| {
+            // SAFETY: four doubles.
+            unsafe { _mm256_loadu_pd(f.0.as_ptr()) }
+        };
+        let mut near = _mm256_setzero_pd();
+        for g in &self.groups {
+            let rel = |a: usize| _mm256_mul_pd(_mm256_sub_pd(xs[a], load(&g.p[a])), load(&g.n[a]));
+            let d = _mm256_add_pd(_mm256_add_pd(rel(0), rel(1)), rel(2));
+            let d = _mm256_add_pd(d, load(&g.pad));
+            near = _mm256_or_pd(near, _mm256_cmp_pd::<_CMP_NGE_UQ>(d, rb));
+        }
+        _mm256_movemask_pd(near) != 0
     }
 }
 
@@ -159,9 +176,9 @@ impl PlaneGroup {
     #[inline(always)]
     fn near(&self, x: &Vec3, r: Real) -> bool {
         let rel = |a: usize| (F4::splat(x[a]) - self.p[a]) * self.n[a];
-        let d = (rel(0) + rel(1)) + rel(2);
-        let far = (0..4).fold(0, |m, l| m | (u32::from(d.0[l] >= r) << l));
-        !far & self.live != 0
+        let d = ((rel(0) + rel(1)) + rel(2)) + self.pad;
+        // `!(d >= r)`: a distance that is not a number is near.
+        d.0.iter().any(|&d| !(d >= r))
     }
 }
 
