@@ -177,8 +177,8 @@ impl PlaneGroup {
     fn near(&self, x: &Vec3, r: Real) -> bool {
         let rel = |a: usize| (F4::splat(x[a]) - self.p[a]) * self.n[a];
         let d = ((rel(0) + rel(1)) + rel(2)) + self.pad;
-        // `!(d >= r)`: a distance that is not a number is near.
-        d.0.iter().any(|&d| !(d >= r))
+        // Near unless every distance is at least r (one that is not a number is near).
+        !d.0.iter().all(|&d| d >= r)
     }
 }
 
