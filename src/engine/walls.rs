@@ -557,6 +557,9 @@ mod tests {
                 .fold(Real::INFINITY, Real::min);
             for r in [0.004, dmin, dmin * (1.0 + 1e-15), dmin * (1.0 - 1e-15)] {
                 assert_eq!(lanes.near(&x, r), loop_near(r), "x {x:?} r {r}");
+                // The plain lanes, which machines without AVX2 run.
+                let plain = lanes.groups.iter().any(|g| g.near(&x, r));
+                assert_eq!(plain, loop_near(r), "plain: x {x:?} r {r}");
                 near += usize::from(loop_near(r));
                 tested += 1;
             }
