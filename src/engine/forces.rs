@@ -373,14 +373,10 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
     while cur.done < n {
         cur.fill::<T, P>(c, &k, (v, w), &lists, &mut z, batch);
         for i in cur.apply::<T, R>(c, &mut z, batch, &mut pairs) {
-            // One zone has no cross entries (and adding their zero sum changes no bit).
+            // One zone has no cross entries.
             if zoned {
-                let (fx, tx) = cross_terms(
-                    z.cross,
-                    &nl.cin[nl.cin0[i] as usize..nl.cin0[i + 1] as usize],
-                );
-                z.f[i] = fx + z.f[i];
-                z.t[i] = tx + z.t[i];
+                let entries = &nl.cin[nl.cin0[i] as usize..nl.cin0[i + 1] as usize];
+                add_cross(z.cross, entries, (&mut z.f[i], &mut z.t[i]));
             }
             let mesh_row: &mut [MeshSlot] = if c.has_mesh {
                 &mut a.mesh_hist[i * ms..(i + 1) * ms]
@@ -416,16 +412,21 @@ fn batches<'b>(c: &Pass, kept: &'b mut Vec<Batch>, n: usize) -> &'b mut [Batch] 
     kept
 }
 
-/// The j-side force and torque of a particle's cross entries, summed in entry order.
+/// Add the j-side force and torque of a particle's cross entries, summed in entry order, to
+/// its sums. Most particles have none and are left as they are, in both passes alike.
 #[inline(always)]
-fn cross_terms(cross: &[SlotForce], entries: &[u32]) -> (Vec3, Vec3) {
+fn add_cross(cross: &[SlotForce], entries: &[u32], (f, t): (&mut Vec3, &mut Vec3)) {
+    if entries.is_empty() {
+        return;
+    }
     let (mut fs, mut ts) = (Vec3::zeros(), Vec3::zeros());
     for &e in entries {
         let o = &cross[e as usize];
         fs -= o.f;
         ts += o.t;
     }
-    (fs, ts)
+    *f = fs + *f;
+    *t = ts + *t;
 }
 
 /// Pass 1 over the zones in parallel, pass 2 over chunks of particles in parallel.
@@ -506,9 +507,8 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
             let (mut worst, mut bad) = (Worst::NONE, None);
             for r in 0..f.len() {
                 let i = b * chunk + r;
-                let (fx, tx) = cross_terms(cross, &cin[cin0[i] as usize..cin0[i + 1] as usize]);
-                f[r] = fx + f[r];
-                t[r] = tx + t[r];
+                let entries = &cin[cin0[i] as usize..cin0[i + 1] as usize];
+                add_cross(cross, entries, (&mut f[r], &mut t[r]));
                 let body = (&mut v[r], &mut w[r], &mut f[r], &mut t[r]);
                 let rows = (&mut wh[r * nf..(r + 1) * nf], &mut mh[r * ms..(r + 1) * ms]);
                 if finish::<T, R>(c, &k, i, body, rows, &mut touch[r], &mut worst) && bad.is_none()
