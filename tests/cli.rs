@@ -208,27 +208,29 @@ fn a_run_into_closed_pipes_still_writes_its_outputs() {
     assert!(out.join("drop.h5").exists());
 }
 
+/// The first line of `demdeck check DECK` (run from the repository) that contains `key`,
+/// trimmed.
+fn check_line(deck: &str, key: &str) -> Option<String> {
+    let out = demdeck()
+        .args(["check", deck])
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{deck}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    let line = text.lines().find(|l| l.contains(key));
+    line.map(|l| l.trim().to_string())
+}
+
 /// `check` names the plane test when the engine uses it: the plate's five planes, not the
 /// beds' single floor, nor the drum's cylinder.
 #[test]
 fn check_names_the_plane_wall_test_only_for_several_planes() {
-    let note = |deck: &str| {
-        let out = demdeck()
-            .args(["check", deck])
-            .current_dir(root())
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{deck}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let text = String::from_utf8_lossy(&out.stdout).into_owned();
-        text.lines()
-            .find(|l| l.contains("wall test:"))
-            .map(str::trim)
-            .map(String::from)
-    };
+    let note = |deck: &str| check_line(deck, "wall test:");
     assert_eq!(
         note("decks/vibrating_plate.deck").as_deref(),
         Some(
@@ -243,21 +245,7 @@ fn check_names_the_plane_wall_test_only_for_several_planes() {
 /// 5 mm spheres, not the mix of three sizes, nor the clumps.
 #[test]
 fn check_names_the_one_size_kernels_only_for_one_sphere_template() {
-    let note = |deck: &str| {
-        let out = demdeck()
-            .args(["check", deck])
-            .current_dir(root())
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{deck}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let text = String::from_utf8_lossy(&out.stdout).into_owned();
-        let line = text.lines().find(|l| l.contains("sphere size:"));
-        line.map(|l| l.trim().to_string()).unwrap_or_default()
-    };
+    let note = |deck: &str| check_line(deck, "sphere size:").unwrap_or_default();
     let one = "sphere size: one template, one size (radius, mass and inertia broadcast, not loaded per particle)";
     let per = "sphere size: per particle (loaded per contact and particle)";
     assert_eq!(note("decks/bench/bed.deck"), one);

@@ -404,8 +404,7 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
 /// left from a previous pass are overwritten before they are read).
 fn batches<'b>(c: &Pass, kept: &'b mut Vec<Batch>, n: usize) -> &'b mut [Batch] {
     while kept.len() < n {
-        let size = c.plan.uniform_sphere.map(|s| (s.radius, s.inv_inertia));
-        kept.push(Batch::new(c.plan.uniform_pair).sized(size));
+        kept.push(Batch::new(c.plan.uniform_pair).sized(c.plan.uniform_sphere));
     }
     let kept = &mut kept[..n];
     kept.iter_mut().for_each(|b| b.n = 0);
@@ -443,6 +442,7 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
         cross0: &nl.cross0,
     };
     let mut tasks = Vec::with_capacity(nl.zones.len() - 1);
+    let mut kept = batches(c, a.batches, nl.zones.len() - 1).iter_mut();
     let (mut fr, mut tr, mut hr, mut cr) = (
         &mut f[..],
         &mut torque[..],
@@ -460,7 +460,7 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
         hr = rest;
         let (cz, rest) = std::mem::take(&mut cr).split_at_mut(lists.cross0[z1] as usize - e0);
         cr = rest;
-        tasks.push(ZoneTask {
+        let zone = ZoneTask {
             z0,
             z1,
             s0,
@@ -469,7 +469,8 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
             t: tz,
             hist: hz,
             cross: cz,
-        });
+        };
+        tasks.push((zone, kept.next().expect("a batch per zone")));
     }
     let (vr, wr) = (&*v, &*w);
     let zone = |(mut z, batch): (ZoneTask, &mut Batch)| {
@@ -482,8 +483,7 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
         }
         worst
     };
-    let batches = batches(c, a.batches, tasks.len());
-    let pairs = (tasks.into_iter().zip(batches).collect::<Vec<_>>())
+    let pairs = tasks
         .into_par_iter()
         .map(zone)
         .reduce(|| Worst::NONE, Worst::merge);

@@ -10,6 +10,7 @@
 
 use crate::math::{Lane, Real, Vec3};
 use crate::scene::PairParams;
+use crate::scene::plan::OneSize;
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 /// Lanes per batch: enough to keep the law's chunks streaming, few enough that the batch
@@ -301,11 +302,14 @@ impl Batch {
         self.flags[q] = flags_of(p);
     }
 
-    /// With one sphere size `(radius, 1/I)` for all particles, its columns filled once.
-    pub fn sized(mut self, size: Option<(Real, Real)>) -> Batch {
-        if let Some((r, inv_i)) = size {
-            (self.ri, self.rj, self.inv_i) =
-                (Col([r; CAP]), Col([r; CAP]), Col([inv_i + inv_i; CAP]));
+    /// With one sphere size for all particles, its columns filled once.
+    pub fn sized(mut self, one: Option<OneSize>) -> Batch {
+        if let Some(s) = one {
+            let (r, inv_i) = (
+                Col([s.radius; CAP]),
+                Col([s.inv_inertia + s.inv_inertia; CAP]),
+            );
+            (self.ri, self.rj, self.inv_i) = (r, r, inv_i);
             self.sized = true;
         }
         self
