@@ -7,6 +7,7 @@ use super::periodic::Periodic;
 use super::state::State;
 use crate::math::{Real, Vec3};
 use crate::scene::Aabb;
+use crate::scene::plan::OneSize;
 use rayon::prelude::*;
 
 /// First half: v += dt/2 f/m; x += dt v; w += dt/2 T/I; wrap along periodic axes,
@@ -21,7 +22,7 @@ pub fn initial(
     per: &Periodic,
     dt: Real,
     chunk: usize,
-    one: Option<(Real, Real)>,
+    one: Option<OneSize>,
 ) -> (Real, usize) {
     let h = 0.5 * dt;
     let State {
@@ -47,7 +48,7 @@ pub fn initial(
         .map(|(b, (x, v, w, xb))| {
             let r = b * chunk..b * chunk + x.len();
             let inv = match one {
-                Some((m, i)) => Inverse::One(m, i),
+                Some(s) => Inverse::One(s.inv_mass, s.inv_inertia),
                 None => Inverse::Each(&inv_mass[r.clone()], &inv_inertia[r.clone()]),
             };
             let own = (&f[r.clone()], &torque[r], inv);

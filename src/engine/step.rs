@@ -43,7 +43,7 @@ impl Engine<'_> {
                 &self.per,
                 dt,
                 ml,
-                (self.plan.uniform_sphere).map(|s| (s.inv_mass, s.inv_inertia)),
+                self.plan.uniform_sphere,
             )
         };
         self.counters.integrate += t.elapsed();
