@@ -23,6 +23,9 @@ pub const ZONES: usize = 4;
 /// bed, 16 cells across, ran 3-8 % faster at one thread in two zones (6 % of its slots
 /// crossing) than in four (12 %); a 20,000 bed's four zones (5.5 %) ran level with two.
 pub const CROSS_SHARE: f64 = 0.1;
+/// A slot's share of the force pass's work, in units of a particle's own (see
+/// `split_zones`).
+const SLOT_WORK: u64 = 6;
 
 /// The most zones of a scene of `n` particles: none below [`ZONED_FROM`], two below four
 /// times that (enough for two threads, with half the cross-zone terms of four), then
@@ -344,10 +347,22 @@ impl NeighborList {
         counting_sort(&targets, n, &mut self.cin0, &mut self.cin);
     }
 
-    /// `nz` zones of consecutive particles, each row split at its first cross slot.
+    /// `nz` zones of consecutive particles and equal work, each row split at its first cross
+    /// slot. Equal particle counts were uneven: a 20,000 bed's floor quarter holds 12 % more
+    /// slots than its top quarter and took 12 % longer, the other thread waiting.
     fn split_zones(&mut self, n: usize, nz: usize) {
+        // The work before particle i: its slots, plus a little per particle (in pass 1 of
+        // the 20,000 bed 18 ns per slot and 3 ns per particle).
+        let work = |i: usize| SLOT_WORK * self.start[i] as u64 + i as u64;
+        let total = work(n);
         self.zones.clear();
-        self.zones.extend((0..=nz).map(|z| (z * n / nz) as u32));
+        let mut i = 0;
+        for z in 0..=nz as u64 {
+            while i < n && work(i) < total * z / nz as u64 {
+                i += 1;
+            }
+            self.zones.push(i as u32);
+        }
         self.split.clear();
         self.cross0.clear();
         self.cross0.push(0);
@@ -532,6 +547,43 @@ mod tests {
         }
     }
 
+    /// Zones hold equal work, not equal particle counts: in a slab whose density falls
+    /// along x, the dense zone holds fewer particles.
+    #[test]
+    fn zones_split_the_work_not_the_particles() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let n = 8000;
+        let (r, t, skin) = (vec![0.004; n], vec![0; n], 0.001);
+        let mut x: Vec<Vec3> = (0..n)
+            .map(|_| {
+                let u: Real = rng.random();
+                Vec3::new(
+                    4.0 * u * u,
+                    0.25 * rng.random::<Real>(),
+                    0.02 * rng.random::<Real>(),
+                )
+            })
+            .collect();
+        x.sort_by(|a, b| a.x.total_cmp(&b.x));
+        let mut nl = NeighborList::default();
+        nl.rebuild(&x, &r, &t, &plan(), skin, None, &open(), None);
+        assert_eq!(nl.zones.len(), 5);
+        let work = |i: u32| SLOT_WORK * nl.start[i as usize] as u64 + i as u64;
+        let zone_work: Vec<u64> = nl
+            .zones
+            .windows(2)
+            .map(|z| work(z[1]) - work(z[0]))
+            .collect();
+        let (lo, hi) = (
+            zone_work.iter().min().unwrap(),
+            zone_work.iter().max().unwrap(),
+        );
+        assert!(*hi as f64 <= 1.01 * *lo as f64, "zone work {zone_work:?}");
+        let first = nl.zones[1] - nl.zones[0];
+        let last = nl.zones[4] - nl.zones[3];
+        assert!(2 * first < last, "zones {:?}", nl.zones);
+    }
+
     #[test]
     fn lists_match_brute_force_and_carry_history_through_removal() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
@@ -560,7 +612,7 @@ mod tests {
             "half lists must hold exactly the pairs within the cutoff"
         );
         // In random order most slots would cross four zones: two.
-        assert_eq!(nl.zones, [0, 2500, 5000].map(|z| z as u32));
+        assert_eq!(nl.zones.len(), 3);
         let mut crossing = 0;
         for i in 0..n {
             let zone = |p: usize| nl.zones.partition_point(|&z| z as usize <= p);
