@@ -226,18 +226,18 @@ fn check_line(deck: &str, key: &str) -> Option<String> {
     line.map(|l| l.trim().to_string())
 }
 
-/// `check` names the plane test when the engine uses it: the plate's five planes, not the
-/// beds' single floor, nor the drum's cylinder.
+/// `check` names the plane test when the engine uses it: the plate's five planes and the
+/// beds' single floor, not the drum's cylinder.
 #[test]
-fn check_names_the_plane_wall_test_only_for_several_planes() {
+fn check_names_the_plane_wall_test_only_for_planes() {
     let note = |deck: &str| check_line(deck, "wall test:");
-    assert_eq!(
-        note("decks/vibrating_plate.deck").as_deref(),
-        Some(
-            "wall test: the 5 planes four at a time; a particle away from all of them skips the plane loop"
+    let planes = |n: &str| {
+        format!(
+            "wall test: particles four at a time against {n}; a particle away from all of them skips the wall loop"
         )
-    );
-    assert_eq!(note("decks/bench/bed.deck"), None);
+    };
+    assert_eq!(note("decks/vibrating_plate.deck"), Some(planes("5 planes")));
+    assert_eq!(note("decks/bench/bed.deck"), Some(planes("1 plane")));
     assert_eq!(note("decks/drum.deck"), None);
 }
 

@@ -22,7 +22,7 @@ use super::neighbor::NeighborList;
 use super::periodic::Periodic;
 use super::screen;
 use super::state::State;
-use super::walls::{self, FacetRef, MeshSlot, PlaneLanes, WallGeom};
+use super::walls::{self, FacetRef, MeshSlot, NEAR_BLOCK, PlaneLanes, Reach, WallGeom};
 use crate::math::{Real, Vec3};
 use crate::scene::plan::Plan;
 use rayon::prelude::*;
@@ -90,7 +90,7 @@ pub struct Pass<'a> {
     pub walls: &'a [WallGeom],
     /// The live walls' facets in wall order ([`WallGeom::facets`]).
     pub facets: &'a [FacetRef],
-    /// The same facets four at a time, when there are several and all are planes.
+    /// The same facets when all are planes, for the blocks' wall test.
     pub planes: &'a PlaneLanes,
     pub gravity: Vec3,
     /// Wall-history slots per particle, mesh-history slots per particle.
@@ -370,6 +370,7 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
     z.cross.fill(SlotForce::default());
     let mut cur = Cursor::new(&z);
     let zoned = !nl.cin.is_empty();
+    let mut near = Near::NONE;
     while cur.done < n {
         cur.fill::<T, P>(c, &k, (v, w), &lists, &mut z, batch);
         for i in cur.apply::<T, R>(c, &mut z, batch, &mut pairs) {
@@ -385,9 +386,8 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
             };
             let rows = (&mut a.wall_hist[i * nf..(i + 1) * nf], mesh_row);
             let body = (&mut v[i], &mut w[i], &mut z.f[i], &mut z.t[i]);
-            if finish::<T, R>(c, &k, i, body, rows, &mut a.wall_touch[i], &mut walls)
-                && bad.is_none()
-            {
+            let touch = (&mut a.wall_touch[i], near.of(c, &k, i));
+            if finish::<T, R>(c, &k, i, body, rows, touch, &mut walls) && bad.is_none() {
                 bad = Some(i);
             }
         }
@@ -504,15 +504,15 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
         .into_par_iter()
         .enumerate()
         .map(|(b, (f, t, v, w, wh, mh, touch))| {
-            let (mut worst, mut bad) = (Worst::NONE, None);
+            let (mut worst, mut bad, mut near) = (Worst::NONE, None, Near::NONE);
             for r in 0..f.len() {
                 let i = b * chunk + r;
                 let entries = &cin[cin0[i] as usize..cin0[i + 1] as usize];
                 add_cross(cross, entries, (&mut f[r], &mut t[r]));
                 let body = (&mut v[r], &mut w[r], &mut f[r], &mut t[r]);
                 let rows = (&mut wh[r * nf..(r + 1) * nf], &mut mh[r * ms..(r + 1) * ms]);
-                if finish::<T, R>(c, &k, i, body, rows, &mut touch[r], &mut worst) && bad.is_none()
-                {
+                let touch = (&mut touch[r], near.of(c, &k, i));
+                if finish::<T, R>(c, &k, i, body, rows, touch, &mut worst) && bad.is_none() {
                     bad = Some(i);
                 }
             }
@@ -536,8 +536,39 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
     }
 }
 
+/// The plane test's bits of the block of [`NEAR_BLOCK`] particles holding the last one
+/// asked for (blocks start at multiples of it, so the passes' chunks share them).
+struct Near {
+    block: usize,
+    bits: u64,
+}
+
+impl Near {
+    const NONE: Near = Near {
+        block: usize::MAX,
+        bits: 0,
+    };
+
+    /// Whether particle i may be within reach of a plane (always when not all facets are).
+    #[inline(always)]
+    fn of(&mut self, c: &Pass, k: &Consts, i: usize) -> bool {
+        let b = i / NEAR_BLOCK;
+        if b != self.block {
+            let s = b * NEAR_BLOCK;
+            let e = (s + NEAR_BLOCK).min(k.x.len());
+            let r = match c.plan.uniform_sphere {
+                Some(o) => Reach::One(o.radius),
+                None => Reach::Each(&k.radius[s..e]),
+            };
+            (self.block, self.bits) = (b, c.planes.near_block(&k.x[s..e], r));
+        }
+        self.bits >> (i % NEAR_BLOCK) & 1 != 0
+    }
+}
+
 /// Walls and gravity onto particle i's complete pair sums, then (with `c.kick`) the second
-/// half kick. Returns whether the kicked state is not finite or too fast.
+/// half kick. `near`: the plane test's answer for i. Returns whether the kicked state is
+/// not finite or too fast.
 #[inline(always)]
 fn finish<const T: bool, const R: bool>(
     c: &Pass,
@@ -545,7 +576,7 @@ fn finish<const T: bool, const R: bool>(
     i: usize,
     (v, w, f, t): (&mut Vec3, &mut Vec3, &mut Vec3, &mut Vec3),
     (row, mesh_row): (&mut [Vec3], &mut [MeshSlot]),
-    touch: &mut bool,
+    (touch, near): (&mut bool, bool),
     worst: &mut Worst,
 ) -> bool {
     // x by reference: a copy of the 24-byte Vec3 went through the stack in pieces that the
@@ -565,11 +596,7 @@ fn finish<const T: bool, const R: bool>(
     let before = worst.count;
     // A particle off every wall, and off them the step before (its histories are zero),
     // has nothing to do here: most particles of most scenes.
-    let facets = if *touch || c.planes.near(x, r) {
-        c.facets
-    } else {
-        &[]
-    };
+    let facets = if *touch || near { c.facets } else { &[] };
     for fr in facets {
         let h = &mut row[fr.slot];
         let wall = &c.walls[fr.wall];

@@ -61,7 +61,7 @@ pub struct Engine<'a> {
     walls: Vec<WallGeom>,
     /// The live walls' facets at their current pose, made at each force pass.
     facets: Vec<FacetRef>,
-    /// Their planes four at a time, when there are several and all are planes.
+    /// Their planes, when all facets are planes, for the force pass's wall test.
     planes: PlaneLanes,
     /// Some wall has motion laws (otherwise no pose is evaluated at all).
     any_moving: bool,

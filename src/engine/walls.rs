@@ -82,103 +82,129 @@ pub struct FacetRef {
     pub plane: Option<(Vec3, Vec3)>,
 }
 
-/// The facets' planes four at a time, when there are several live facets and every one is
-/// a plane: a particle's distances to all of them at once tell whether it is within reach
-/// of any, so that the facet loop runs only for particles near a wall or touching one the
-/// step before (whose histories may need clearing). The distances are `facet_of`'s,
-/// operation for operation. `demdeck check` states the same rule (scene/build.rs).
+/// The facets' planes, when every live facet is one: blocks of particles are tested
+/// against all of them four particles at a time, so that the facet loop runs only for
+/// particles near a wall or touching one the step before (whose histories may need
+/// clearing). The distances are `facet_of`'s, operation for operation. `demdeck check`
+/// states the same rule (scene/build.rs).
 #[derive(Clone, Default)]
 pub struct PlaneLanes {
     all_planes: bool,
     /// The CPU has AVX2 (checked at `fill`).
     avx2: bool,
-    groups: Vec<PlaneGroup>,
+    /// Point and unit normal of each plane, by axis, each value in all four lanes.
+    planes: Vec<[F4; 6]>,
 }
 
-/// Up to four planes: points and unit normals by axis, and `pad`, 0 in the lanes that hold
-/// one and infinity in the others (their distance is then never below a radius).
-#[derive(Clone)]
-struct PlaneGroup {
-    p: [F4; 3],
-    n: [F4; 3],
-    pad: F4,
+/// Particles per [`PlaneLanes::near_block`]: one bit each.
+pub const NEAR_BLOCK: usize = 64;
+
+/// The radii of a block of particles: one for all, or one each.
+#[derive(Clone, Copy)]
+pub enum Reach<'a> {
+    One(Real),
+    Each(&'a [Real]),
+}
+
+impl Reach<'_> {
+    fn at(&self, k: usize) -> Real {
+        match self {
+            Reach::One(r) => *r,
+            Reach::Each(r) => r[k],
+        }
+    }
 }
 
 impl PlaneLanes {
-    /// The planes of `facets` (none unless all of several are planes).
+    /// The planes of `facets` (none unless all are planes).
     pub fn fill(&mut self, facets: &[FacetRef]) {
-        self.groups.clear();
+        self.planes.clear();
         #[cfg(target_arch = "x86_64")]
         {
             self.avx2 = std::arch::is_x86_feature_detected!("avx2");
         }
-        // One plane is as cheap to test in the loop.
-        self.all_planes = facets.len() > 1 && facets.iter().all(|f| f.plane.is_some());
+        self.all_planes = !facets.is_empty() && facets.iter().all(|f| f.plane.is_some());
         if !self.all_planes {
             return;
         }
-        for c in facets.chunks(4) {
-            let z = F4([0.0; 4]);
-            let mut g = PlaneGroup {
-                p: [z; 3],
-                n: [z; 3],
-                pad: F4([Real::INFINITY; 4]),
-            };
-            for (l, (p, n)) in c.iter().filter_map(|f| f.plane).enumerate() {
-                for a in 0..3 {
-                    (g.p[a].0[l], g.n[a].0[l]) = (p[a], n[a]);
-                }
-                g.pad.0[l] = 0.0;
-            }
-            self.groups.push(g);
+        for (p, n) in facets.iter().filter_map(|f| f.plane) {
+            let s = F4::splat;
+            (self.planes).push([s(p[0]), s(p[1]), s(p[2]), s(n[0]), s(n[1]), s(n[2])]);
         }
     }
 
-    /// Whether a facet may be within `r` of `x`: always when the lanes are not in use,
-    /// else whether some distance is below `r` (or not a number), as the loop tests it.
-    #[inline(always)]
-    pub fn near(&self, x: &Vec3, r: Real) -> bool {
+    /// Bit k: whether a facet may be within `r.at(k)` of `x[k]` (at most [`NEAR_BLOCK`]
+    /// particles): every bit when the lanes are not in use, else whether some distance is
+    /// below the radius (or not a number), as the loop tests it.
+    pub fn near_block(&self, x: &[Vec3], r: Reach) -> u64 {
+        debug_assert!(x.len() <= NEAR_BLOCK);
         if !self.all_planes {
-            return true;
+            return u64::MAX;
         }
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: `avx2` is set only where the CPU has AVX2.
-            return unsafe { self.near_avx2(x, r) };
+            return unsafe { self.near_block_avx2(x, r) };
         }
-        self.groups.iter().any(|g| g.near(x, r))
+        self.near_from(x, r, 0)
     }
 
-    /// The groups' tests in 256-bit registers, their masks joined before the one branch
-    /// (a branch per group waited on each group's compare).
+    /// The bits of particles `k0..` one at a time.
+    fn near_from(&self, x: &[Vec3], r: Reach, k0: usize) -> u64 {
+        (k0..x.len()).fold(0, |bits, k| {
+            let near = self.planes.iter().any(|g| {
+                let rel = |a: usize| (x[k][a] - g[a].0[0]) * g[3 + a].0[0];
+                let d = (rel(0) + rel(1)) + rel(2);
+                // Near unless the distance is at least r (one that is not a number is near).
+                d < r.at(k) || d.is_nan()
+            });
+            bits | (near as u64) << k
+        })
+    }
+
+    /// Four particles per register, their coordinates by axis, against each plane in turn.
+    /// (One particle against four planes at a time waited on each particle's chain of
+    /// operations and its branch: a fifth of the plate's time.)
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn near_avx2(&self, x: &Vec3, r: Real) -> bool {
+    fn near_block_avx2(&self, x: &[Vec3], r: Reach) -> u64 {
         use std::arch::x86_64::*;
-        let xs = [0, 1, 2].map(|a| _mm256_set1_pd(x[a]));
-        let rb = _mm256_set1_pd(r);
-        let load = |f: &F4| {
-            // SAFETY: four doubles.
-            unsafe { _mm256_loadu_pd(f.0.as_ptr()) }
-        };
-        let mut near = _mm256_setzero_pd();
-        for g in &self.groups {
-            let rel = |a: usize| _mm256_mul_pd(_mm256_sub_pd(xs[a], load(&g.p[a])), load(&g.n[a]));
-            let d = _mm256_add_pd(_mm256_add_pd(rel(0), rel(1)), rel(2));
-            let d = _mm256_add_pd(d, load(&g.pad));
-            near = _mm256_or_pd(near, _mm256_cmp_pd::<_CMP_NGE_UQ>(d, rb));
+        // SAFETY: four doubles.
+        let load = |f: &F4| unsafe { _mm256_loadu_pd(f.0.as_ptr()) };
+        let mut bits = 0;
+        let mut k = 0;
+        while k + 4 <= x.len() {
+            // SAFETY: particles k..k + 4 are twelve consecutive doubles (Vec3 is [f64; 3]).
+            let (a, b, c) = unsafe {
+                let p = x[k..k + 4].as_ptr() as *const Real;
+                let l = |o: usize| _mm256_loadu_pd(p.add(o));
+                (l(0), l(4), l(8))
+            };
+            // a = x0 y0 z0 x1, b = y1 z1 x2 y2, c = z2 x3 y3 z3 into columns by axis.
+            let lo = _mm256_blend_pd::<0b1100>(a, b); // x0 y0 x2 y2
+            let hi = _mm256_blend_pd::<0b1100>(b, c); // y1 z1 y3 z3
+            let mid = _mm256_permute2f128_pd::<0x21>(a, c); // z0 x1 z2 x3
+            let xs = [
+                _mm256_shuffle_pd::<0b1010>(lo, mid),
+                _mm256_shuffle_pd::<0b0101>(lo, hi),
+                _mm256_shuffle_pd::<0b1010>(mid, hi),
+            ];
+            let rb = match r {
+                Reach::One(r) => _mm256_set1_pd(r),
+                // SAFETY: radii k..k + 4 exist with the particles.
+                Reach::Each(r) => unsafe { _mm256_loadu_pd(r[k..k + 4].as_ptr()) },
+            };
+            let mut near = _mm256_setzero_pd();
+            for g in &self.planes {
+                let rel =
+                    |a: usize| _mm256_mul_pd(_mm256_sub_pd(xs[a], load(&g[a])), load(&g[3 + a]));
+                let d = _mm256_add_pd(_mm256_add_pd(rel(0), rel(1)), rel(2));
+                near = _mm256_or_pd(near, _mm256_cmp_pd::<_CMP_NGE_UQ>(d, rb));
+            }
+            bits |= (_mm256_movemask_pd(near) as u64) << k;
+            k += 4;
         }
-        _mm256_movemask_pd(near) != 0
-    }
-}
-
-impl PlaneGroup {
-    #[inline(always)]
-    fn near(&self, x: &Vec3, r: Real) -> bool {
-        let rel = |a: usize| (F4::splat(x[a]) - self.p[a]) * self.n[a];
-        let d = ((rel(0) + rel(1)) + rel(2)) + self.pad;
-        // Near unless every distance is at least r (one that is not a number is near).
-        !d.0.iter().all(|&d| d >= r)
+        bits | self.near_from(x, r, k)
     }
 }
 
@@ -520,9 +546,9 @@ mod tests {
     use crate::math::vec3;
     use crate::scene::motion::{Motion, MotionKind, pose};
 
-    /// The four-at-a-time test finds a particle near a wall exactly when the facet loop's
-    /// own distances would: five planes (two lanes of the second group empty), points on
-    /// either side and close to the reach `r`.
+    /// The block test finds a particle near a wall exactly when the facet loop's own
+    /// distances would: five planes, points on either side and close to the reach, blocks
+    /// of four and with a tail, one radius for all or one each.
     #[test]
     fn plane_lanes_are_near_exactly_when_a_facet_distance_is_below_the_radius() {
         use rand::{RngExt, SeedableRng};
@@ -541,27 +567,28 @@ mod tests {
         WallGeom::facets(&walls, &mut facets);
         let mut lanes = PlaneLanes::default();
         lanes.fill(&facets);
+        let (w, fs) = (&walls, &facets);
+        let dist = |x: Vec3| fs.iter().map(move |f| w[f.wall].facet_of(f, x).0);
+        // The loop skips a facet at `d >= r`.
+        let loop_near = |x: Vec3, r: Real| dist(x).any(|d| d < r || d.is_nan());
         let (mut near, mut tested) = (0, 0);
-        for _ in 0..20000 {
-            let x = r3(0.05);
-            // The loop skips a facet at `d >= r`.
-            let loop_near = |r: Real| {
-                (facets.iter()).any(|f| {
-                    let d = walls[f.wall].facet_of(f, x).0;
-                    d < r || d.is_nan()
+        for len in [NEAR_BLOCK, 7].repeat(200) {
+            let x: Vec<Vec3> = (0..len).map(|_| r3(0.05)).collect();
+            // Reach just at each particle's nearest distance: above, below and equal to it.
+            let r: Vec<Real> = (x.iter().enumerate())
+                .map(|(k, &x)| {
+                    let dmin = dist(x).fold(Real::INFINITY, Real::min);
+                    dmin * [1.0, 1.0 + 1e-15, 1.0 - 1e-15, 0.5][k % 4]
                 })
-            };
-            // Reach just at the nearest distance: above, below and equal to it.
-            let dmin = (facets.iter())
-                .map(|f| walls[f.wall].facet_of(f, x).0)
-                .fold(Real::INFINITY, Real::min);
-            for r in [0.004, dmin, dmin * (1.0 + 1e-15), dmin * (1.0 - 1e-15)] {
-                assert_eq!(lanes.near(&x, r), loop_near(r), "x {x:?} r {r}");
-                // The plain lanes, which machines without AVX2 run.
-                let plain = lanes.groups.iter().any(|g| g.near(&x, r));
-                assert_eq!(plain, loop_near(r), "plain: x {x:?} r {r}");
-                near += usize::from(loop_near(r));
-                tested += 1;
+                .collect();
+            for reach in [Reach::One(0.004), Reach::Each(&r)] {
+                let expected =
+                    (0..len).fold(0, |b, k| b | (loop_near(x[k], reach.at(k)) as u64) << k);
+                assert_eq!(lanes.near_block(&x, reach), expected, "x {x:?}");
+                // The plain test, which machines without AVX2 run.
+                assert_eq!(lanes.near_from(&x, reach, 0), expected, "plain: x {x:?}");
+                near += expected.count_ones();
+                tested += len as u32;
             }
         }
         assert!(
@@ -571,7 +598,10 @@ mod tests {
         // Not all planes: every particle goes through the loop.
         facets[2].plane = None;
         lanes.fill(&facets);
-        assert!(lanes.near(&Vec3::repeat(1e9), 0.001));
+        assert_eq!(
+            lanes.near_block(&[Vec3::repeat(1e9)], Reach::One(0.001)),
+            u64::MAX
+        );
     }
 
     #[test]

@@ -746,18 +746,21 @@ pub fn plan_of(scene: &Scene) -> Plan {
             moving.join(", ")
         ),
     });
-    // As the engine's `PlaneLanes` decides: several facets (mesh walls have none of their
-    // own), every one a plane.
+    // As the engine's `PlaneLanes` decides: facets (mesh walls have none of their own), every
+    // one a plane.
     let facet_walls: Vec<&WallShape> = (scene.walls.values())
         .map(|w| &w.shape)
         .filter(|s| !matches!(s, WallShape::Mesh { .. }))
         .collect();
-    let planes =
-        facet_walls.len() > 1 && (facet_walls.iter()).all(|s| matches!(s, WallShape::Plane { .. }));
+    let planes = !facet_walls.is_empty()
+        && (facet_walls.iter()).all(|s| matches!(s, WallShape::Plane { .. }));
     if planes {
+        let (n, s) = (
+            facet_walls.len(),
+            if facet_walls.len() == 1 { "" } else { "s" },
+        );
         notes.push(format!(
-            "wall test: the {} planes four at a time; a particle away from all of them skips the plane loop",
-            facet_walls.len()
+            "wall test: particles four at a time against {n} plane{s}; a particle away from all of them skips the wall loop"
         ));
     }
     let axes: Vec<&str> = ["x", "y", "z"]
