@@ -7,8 +7,9 @@
 //! to i's own sum and scatter into f[j].
 //! Serial (below `ZONED_FROM` particles): one pass in index order. When row i has been
 //! applied every row below it has been too, so f[i] holds all terms where i is the j side,
-//! and i is finished at once: walls, gravity, kick. Kicking in place is safe because only
-//! rows up to i read i's state, and they were gathered before.
+//! and i is finished once the batch's rows are applied: walls, gravity, kick (particles
+//! near a wall after the others, see [`finish_range`]). Kicking in place is safe because
+//! only rows up to i read i's state, and they were gathered before.
 //! Zoned (from `ZONED_FROM` particles, which are then in cell order): the particles form
 //! a fixed number of zones of consecutive indices. Pass 1 runs the zones in parallel as
 //! above, except that the j-side terms of pairs reaching into a later zone go to a cross
@@ -363,39 +364,34 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
         hist: &mut nl.hist,
         cross: a.cross,
     };
-    let (nf, ms) = (c.n_facets, c.mesh_slots);
-    let (mut pairs, mut walls, mut bad) = (Worst::NONE, Worst::NONE, None);
+    let mut pairs = Worst::NONE;
+    let mut fin = Finish::NEW;
     let batch = &mut batches(c, a.batches, 1)[0];
     // Non-touching slots of later zones give nothing.
     z.cross.fill(SlotForce::default());
     let mut cur = Cursor::new(&z);
+    // One zone has no cross entries.
     let zoned = !nl.cin.is_empty();
-    let mut near = Near::NONE;
     while cur.done < n {
         cur.fill::<T, P>(c, &k, (v, w), &lists, &mut z, batch);
-        for i in cur.apply::<T, R>(c, &mut z, batch, &mut pairs) {
-            // One zone has no cross entries.
-            if zoned {
-                let entries = &nl.cin[nl.cin0[i] as usize..nl.cin0[i + 1] as usize];
-                add_cross(z.cross, entries, (&mut z.f[i], &mut z.t[i]));
-            }
-            let mesh_row: &mut [MeshSlot] = if c.has_mesh {
-                &mut a.mesh_hist[i * ms..(i + 1) * ms]
-            } else {
-                &mut []
-            };
-            let rows = (&mut a.wall_hist[i * nf..(i + 1) * nf], mesh_row);
-            let body = (&mut v[i], &mut w[i], &mut z.f[i], &mut z.t[i]);
-            let touch = (&mut a.wall_touch[i], near.of(c, &k, i));
-            if finish::<T, R>(c, &k, i, body, rows, touch, &mut walls) && bad.is_none() {
-                bad = Some(i);
-            }
-        }
+        let done = cur.apply::<T, R>(c, &mut z, batch, &mut pairs);
+        let cross = zoned.then_some((&*z.cross, &nl.cin0[..], &nl.cin[..]));
+        let mut rows = Rows {
+            i0: 0,
+            v,
+            w,
+            f: z.f,
+            t: z.t,
+            wall_hist: a.wall_hist,
+            mesh_hist: a.mesh_hist,
+            touch: a.wall_touch,
+        };
+        finish_range::<T, R>(c, &k, cross, done, &mut rows, &mut fin);
     }
     Outcome {
         pairs,
-        walls,
-        bad,
+        walls: fin.walls,
+        bad: fin.bad,
         parallel: false,
     }
 }
@@ -503,20 +499,23 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
     )
         .into_par_iter()
         .enumerate()
-        .map(|(b, (f, t, v, w, wh, mh, touch))| {
-            let (mut worst, mut bad, mut near) = (Worst::NONE, None, Near::NONE);
-            for r in 0..f.len() {
-                let i = b * chunk + r;
-                let entries = &cin[cin0[i] as usize..cin0[i + 1] as usize];
-                add_cross(cross, entries, (&mut f[r], &mut t[r]));
-                let body = (&mut v[r], &mut w[r], &mut f[r], &mut t[r]);
-                let rows = (&mut wh[r * nf..(r + 1) * nf], &mut mh[r * ms..(r + 1) * ms]);
-                let touch = (&mut touch[r], near.of(c, &k, i));
-                if finish::<T, R>(c, &k, i, body, rows, touch, &mut worst) && bad.is_none() {
-                    bad = Some(i);
-                }
-            }
-            (worst, bad)
+        .map(|(b, (f, t, v, w, wall_hist, mesh_hist, touch))| {
+            let i0 = b * chunk;
+            let n = f.len();
+            let mut rows = Rows {
+                i0,
+                v,
+                w,
+                f,
+                t,
+                wall_hist,
+                mesh_hist,
+                touch,
+            };
+            let mut fin = Finish::NEW;
+            let cross = Some((&cross[..], &cin0[..], &cin[..]));
+            finish_range::<T, R>(c, &k, cross, i0..i0 + n, &mut rows, &mut fin);
+            (fin.walls, fin.bad)
         })
         .reduce(
             || (Worst::NONE, None),
@@ -566,38 +565,148 @@ impl Near {
     }
 }
 
-/// Walls and gravity onto particle i's complete pair sums, then (with `c.kick`) the second
-/// half kick. `near`: the plane test's answer for i. Returns whether the kicked state is
-/// not finite or too fast.
+/// The arrays the finish of a run of particles writes, from particle `i0` on: velocities,
+/// angular velocities, forces, torques, wall and mesh history rows, wall touches.
+struct Rows<'a> {
+    i0: usize,
+    v: &'a mut [Vec3],
+    w: &'a mut [Vec3],
+    f: &'a mut [Vec3],
+    t: &'a mut [Vec3],
+    wall_hist: &'a mut [Vec3],
+    mesh_hist: &'a mut [MeshSlot],
+    touch: &'a mut [bool],
+}
+
+/// What the finish carries from run to run: the plane test's block, the wall contacts
+/// (count and worst), the lowest particle the kick left not finite or too fast.
+struct Finish {
+    near: Near,
+    walls: Worst,
+    bad: Option<usize>,
+}
+
+impl Finish {
+    const NEW: Finish = Finish {
+        near: Near::NONE,
+        walls: Worst::NONE,
+        bad: None,
+    };
+}
+
+/// Particles finished, then those near a wall, per round: at most this many wait.
+const WALLED: usize = 64;
+/// Set in a waiting particle's entry when its facets are to be tested.
+const FACETS: u32 = 1 << 31;
+
+/// Finish particles `range`, whose pair sums are complete: add their cross terms (`cross`:
+/// the buffer and the entries aimed at each particle, `cin0`, `cin`), then walls, gravity
+/// and (with `c.kick`) the closing half kick. A particle away from every wall, and away
+/// the step before (its histories are zero), is finished at once; the others wait for the
+/// round's end and are finished in order in a loop of their own. Inlined into one loop,
+/// the wall code's registers were spilled and reloaded around every particle; out of line,
+/// the call cost as much where every particle has walls to test (the drum). The order does
+/// not matter: each particle's terms are its own, summed in the same order either way.
 #[inline(always)]
-fn finish<const T: bool, const R: bool>(
+fn finish_range<const T: bool, const R: bool>(
     c: &Pass,
     k: &Consts,
-    i: usize,
-    (v, w, f, t): (&mut Vec3, &mut Vec3, &mut Vec3, &mut Vec3),
-    (row, mesh_row): (&mut [Vec3], &mut [MeshSlot]),
-    (touch, near): (&mut bool, bool),
-    worst: &mut Worst,
-) -> bool {
-    // x by reference: a copy of the 24-byte Vec3 went through the stack in pieces that the
-    // next load straddled, a store-forwarding stall per particle (a fifth of a contact-free
-    // pass).
-    let x = &k.x[i];
-    let (r, tpl, inv_i, (m, inv_m)) = match c.plan.uniform_sphere {
-        Some(s) => (s.radius, 0, s.inv_inertia, (s.mass, s.inv_mass)),
+    cross: Option<(&[SlotForce], &[u32], &[u32])>,
+    range: std::ops::Range<usize>,
+    o: &mut Rows,
+    s: &mut Finish,
+) {
+    let (nf, ms) = (c.n_facets, c.mesh_slots);
+    let mut i = range.start;
+    while i < range.end {
+        let mut walled = [0u32; WALLED];
+        let mut n = 0;
+        while i < range.end && n < WALLED {
+            let r = i - o.i0;
+            if let Some((buf, cin0, cin)) = cross {
+                let entries = &cin[cin0[i] as usize..cin0[i + 1] as usize];
+                add_cross(buf, entries, (&mut o.f[r], &mut o.t[r]));
+            }
+            let facets = o.touch[r] || s.near.of(c, k, i);
+            if facets || c.has_mesh {
+                walled[n] = i as u32 | if facets { FACETS } else { 0 };
+                n += 1;
+            } else {
+                let body = (&mut o.v[r], &mut o.w[r], &mut o.f[r], &mut o.t[r]);
+                close(c, k, i, body, &mut s.bad);
+            }
+            i += 1;
+        }
+        for &e in &walled[..n] {
+            let (i, facets) = ((e & !FACETS) as usize, e & FACETS != 0);
+            let r = i - o.i0;
+            let rows = (
+                &mut o.wall_hist[r * nf..(r + 1) * nf],
+                &mut o.mesh_hist[r * ms..(r + 1) * ms],
+            );
+            let body = (&o.v[r], &o.w[r]);
+            let before = s.walls.count;
+            let sums = (&mut o.f[r], &mut o.t[r]);
+            wall_terms::<T, R>(c, k, i, body, sums, rows, facets, &mut s.walls);
+            o.touch[r] = s.walls.count > before;
+            let body = (&mut o.v[r], &mut o.w[r], &mut o.f[r], &mut o.t[r]);
+            close(c, k, i, body, &mut s.bad);
+        }
+    }
+}
+
+/// Particle i's radius, template, 1/I, mass and 1/m.
+#[inline(always)]
+fn props(c: &Pass, k: &Consts, i: usize) -> (Real, u16, Real, Real, Real) {
+    match c.plan.uniform_sphere {
+        Some(s) => (s.radius, 0, s.inv_inertia, s.mass, s.inv_mass),
         None => (
             k.radius[i],
             k.template[i],
             k.inv_inertia[i],
-            (k.mass[i], k.inv_mass[i]),
+            k.mass[i],
+            k.inv_mass[i],
         ),
-    };
-    let dt = c.plan.dt;
-    let before = worst.count;
-    // A particle off every wall, and off them the step before (its histories are zero),
-    // has nothing to do here: most particles of most scenes.
-    let facets = if *touch || near { c.facets } else { &[] };
-    for fr in facets {
+    }
+}
+
+/// Gravity onto particle i's complete sums, then (with `c.kick`) the closing half kick;
+/// `bad` becomes i if lower and the kicked state is not finite or too fast.
+#[inline(always)]
+fn close(
+    c: &Pass,
+    k: &Consts,
+    i: usize,
+    (v, w, f, t): (&mut Vec3, &mut Vec3, &mut Vec3, &mut Vec3),
+    bad: &mut Option<usize>,
+) {
+    let (_, _, inv_i, m, inv_m) = props(c, k, i);
+    *f += m * c.gravity;
+    // x by reference: a copy of the 24-byte Vec3 went through the stack in pieces that the
+    // next load straddled, a store-forwarding stall per particle (a fifth of a contact-free
+    // pass).
+    if c.kick && integrate::kick(&k.x[i], (v, w), (f, t), (inv_m, inv_i), c.plan.dt) {
+        *bad = Some(bad.map_or(i, |b| b.min(i)));
+    }
+}
+
+/// Add the wall terms of particle i (velocities `v`, `w`) to its sums `f`, `t`: its
+/// facets' when `facets` (else their histories are zero), its meshes'.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn wall_terms<const T: bool, const R: bool>(
+    c: &Pass,
+    k: &Consts,
+    i: usize,
+    (v, w): (&Vec3, &Vec3),
+    (f, t): (&mut Vec3, &mut Vec3),
+    (row, mesh_row): (&mut [Vec3], &mut [MeshSlot]),
+    facets: bool,
+    worst: &mut Worst,
+) {
+    let (x, dt) = (&k.x[i], c.plan.dt);
+    let (r, tpl, inv_i, _, _) = props(c, k, i);
+    for fr in if facets { c.facets } else { &[] } {
         let h = &mut row[fr.slot];
         let wall = &c.walls[fr.wall];
         let (d, nrm) = wall.facet_of(fr, *x);
@@ -626,7 +735,4 @@ fn finish<const T: bool, const R: bool>(
             worst.add(m.overlap, 2.0 * r, i);
         });
     }
-    *touch = worst.count > before;
-    *f += m * c.gravity;
-    c.kick && integrate::kick(x, (v, w), (f, t), (inv_m, inv_i), dt)
 }
