@@ -25,7 +25,7 @@ use super::screen;
 use super::state::State;
 use super::walls::{self, FacetRef, MeshSlot, NEAR_BLOCK, PlaneLanes, Reach, WallGeom};
 use crate::math::{Real, Vec3};
-use crate::scene::plan::Plan;
+use crate::scene::plan::{OneSize, Plan};
 use rayon::prelude::*;
 
 /// Particles per parallel task of pass 2.
@@ -617,6 +617,12 @@ fn finish_range<const T: bool, const R: bool>(
     s: &mut Finish,
 ) {
     let (nf, ms) = (c.n_facets, c.mesh_slots);
+    let cl = Closing {
+        one: c.plan.uniform_sphere,
+        gravity: c.gravity,
+        dt: c.plan.dt,
+        kick: c.kick,
+    };
     let mut i = range.start;
     while i < range.end {
         let mut walled = [0u32; WALLED];
@@ -633,7 +639,7 @@ fn finish_range<const T: bool, const R: bool>(
                 n += 1;
             } else {
                 let body = (&mut o.v[r], &mut o.w[r], &mut o.f[r], &mut o.t[r]);
-                close(c, k, i, body, &mut s.bad);
+                close(&cl, k, i, body, &mut s.bad);
             }
             i += 1;
         }
@@ -650,15 +656,24 @@ fn finish_range<const T: bool, const R: bool>(
             wall_terms::<T, R>(c, k, i, body, sums, rows, facets, &mut s.walls);
             o.touch[r] = s.walls.count > before;
             let body = (&mut o.v[r], &mut o.w[r], &mut o.f[r], &mut o.t[r]);
-            close(c, k, i, body, &mut s.bad);
+            close(&cl, k, i, body, &mut s.bad);
         }
     }
 }
 
-/// Particle i's radius, template, 1/I, mass and 1/m.
+/// The pass's constants of the closing step, read once per run (read through [`Pass`] in
+/// the loop, they were loaded again for every particle).
+struct Closing {
+    one: Option<OneSize>,
+    gravity: Vec3,
+    dt: Real,
+    kick: bool,
+}
+
+/// Particle i's radius, template, 1/I, mass and 1/m (`one`: the plan's one size).
 #[inline(always)]
-fn props(c: &Pass, k: &Consts, i: usize) -> (Real, u16, Real, Real, Real) {
-    match c.plan.uniform_sphere {
+fn props(one: Option<OneSize>, k: &Consts, i: usize) -> (Real, u16, Real, Real, Real) {
+    match one {
         Some(s) => (s.radius, 0, s.inv_inertia, s.mass, s.inv_mass),
         None => (
             k.radius[i],
@@ -670,22 +685,19 @@ fn props(c: &Pass, k: &Consts, i: usize) -> (Real, u16, Real, Real, Real) {
     }
 }
 
-/// Gravity onto particle i's complete sums, then (with `c.kick`) the closing half kick;
+/// Gravity onto particle i's complete sums, then (with `kick`) the closing half kick;
 /// `bad` becomes i if lower and the kicked state is not finite or too fast.
 #[inline(always)]
 fn close(
-    c: &Pass,
+    cl: &Closing,
     k: &Consts,
     i: usize,
     (v, w, f, t): (&mut Vec3, &mut Vec3, &mut Vec3, &mut Vec3),
     bad: &mut Option<usize>,
 ) {
-    let (_, _, inv_i, m, inv_m) = props(c, k, i);
-    *f += m * c.gravity;
-    // x by reference: a copy of the 24-byte Vec3 went through the stack in pieces that the
-    // next load straddled, a store-forwarding stall per particle (a fifth of a contact-free
-    // pass).
-    if c.kick && integrate::kick(&k.x[i], (v, w), (f, t), (inv_m, inv_i), c.plan.dt) {
+    let (_, _, inv_i, m, inv_m) = props(cl.one, k, i);
+    *f += m * cl.gravity;
+    if cl.kick && integrate::kick((v, w), (f, t), (inv_m, inv_i), cl.dt) {
         *bad = Some(bad.map_or(i, |b| b.min(i)));
     }
 }
@@ -705,7 +717,7 @@ fn wall_terms<const T: bool, const R: bool>(
     worst: &mut Worst,
 ) {
     let (x, dt) = (&k.x[i], c.plan.dt);
-    let (r, tpl, inv_i, _, _) = props(c, k, i);
+    let (r, tpl, inv_i, _, _) = props(c.plan.uniform_sphere, k, i);
     for fr in if facets { c.facets } else { &[] } {
         let h = &mut row[fr.slot];
         let wall = &c.walls[fr.wall];

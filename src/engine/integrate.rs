@@ -210,10 +210,11 @@ mod avx2 {
 }
 
 /// Second half kick of one sphere: v += dt/2 f/m; w += dt/2 T/I. Returns whether its
-/// position or velocity is not finite or its speed exceeds [`guard::MAX_SPEED`].
+/// velocity or angular velocity is not finite or its speed exceeds [`guard::MAX_SPEED`].
+/// The position needs no test: the drift adds dt v(t + dt/2) = dt (v(t) + dt/2 f(t)/m),
+/// both terms of which this test passed at the step before, to a finite position.
 #[inline(always)]
 pub fn kick(
-    x: &Vec3,
     (v, w): (&mut Vec3, &mut Vec3),
     (f, t): (&Vec3, &Vec3),
     (inv_mass, inv_inertia): (Real, Real),
@@ -224,11 +225,10 @@ pub fn kick(
     // they cost a store-forwarding stall per particle (a 16-byte load over two stores).
     let (nv, nw) = (*v + *f * (h * inv_mass), *w + *t * (h * inv_inertia));
     (*v, *w) = (nv, nw);
-    // `<=` is false for NaN, so a NaN velocity fails too. c * 0 is 0 for a finite c and NaN
-    // otherwise; `&`, not `&&`: every particle takes this test, and branches cost more.
+    // `<=` is false for NaN, so a NaN velocity fails too; `&`, not `&&`: every particle
+    // takes this test, and branches cost more.
     const LIMIT2: Real = guard::MAX_SPEED * guard::MAX_SPEED;
-    let finite = x[0] * 0.0 + x[1] * 0.0 + x[2] * 0.0 == 0.0;
-    !(finite & (nv.norm_squared() <= LIMIT2) & nw.norm_squared().is_finite())
+    !((nv.norm_squared() <= LIMIT2) & nw.norm_squared().is_finite())
 }
 
 #[cfg(test)]
