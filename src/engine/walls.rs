@@ -94,6 +94,14 @@ pub struct PlaneLanes {
     avx2: bool,
     /// Point and unit normal of each plane, by axis, each value in all four lanes.
     planes: Vec<[F4; 6]>,
+    /// The planes whose normal is an axis, +e_a or -e_a (the box walls of most decks), as
+    /// bounds along a in all four lanes (`None` for an axis without such planes): the
+    /// greatest point of the +e_a planes (-infinity if none) and the least of the -e_a
+    /// planes (+infinity if none). Such a plane's distance (x - p) . n is +-(x_a - p_a) to
+    /// the bit for a finite x (the other two terms are exact zeros), and rounding is
+    /// monotone, so the nearest of planes along one normal is the one bound's: one
+    /// subtraction per side instead of eight operations per plane.
+    axis: [Option<[F4; 2]>; 3],
 }
 
 /// Particles per [`PlaneLanes::near_block`]: one bit each.
@@ -119,6 +127,7 @@ impl PlaneLanes {
     /// The planes of `facets` (none unless all are planes).
     pub fn fill(&mut self, facets: &[FacetRef]) {
         self.planes.clear();
+        self.axis = [None; 3];
         #[cfg(target_arch = "x86_64")]
         {
             self.avx2 = std::arch::is_x86_feature_detected!("avx2");
@@ -129,7 +138,17 @@ impl PlaneLanes {
         }
         for (p, n) in facets.iter().filter_map(|f| f.plane) {
             let s = F4::splat;
-            (self.planes).push([s(p[0]), s(p[1]), s(p[2]), s(n[0]), s(n[1]), s(n[2])]);
+            match (0..3).find(|&a| n[a].abs() == 1.0) {
+                Some(a) if n.iter().filter(|&&c| c == 0.0).count() == 2 => {
+                    let b = self.axis[a].get_or_insert([s(Real::NEG_INFINITY), s(Real::INFINITY)]);
+                    if n[a] > 0.0 {
+                        b[0] = s(p[a].max(b[0].0[0]));
+                    } else {
+                        b[1] = s(p[a].min(b[1].0[0]));
+                    }
+                }
+                _ => (self.planes).push([s(p[0]), s(p[1]), s(p[2]), s(n[0]), s(n[1]), s(n[2])]),
+            }
         }
     }
 
@@ -151,12 +170,16 @@ impl PlaneLanes {
 
     /// The bits of particles `k0..` one at a time.
     fn near_from(&self, x: &[Vec3], r: Reach, k0: usize) -> u64 {
+        // Near unless the distance is at least r (one that is not a number is near).
+        let within = |d: Real, k: usize| d < r.at(k) || d.is_nan();
         (k0..x.len()).fold(0, |bits, k| {
             let near = self.planes.iter().any(|g| {
                 let rel = |a: usize| (x[k][a] - g[a].0[0]) * g[3 + a].0[0];
-                let d = (rel(0) + rel(1)) + rel(2);
-                // Near unless the distance is at least r (one that is not a number is near).
-                d < r.at(k) || d.is_nan()
+                within((rel(0) + rel(1)) + rel(2), k)
+            }) || (0..3).any(|a| {
+                (self.axis[a]).is_some_and(|[lo, hi]| {
+                    within(x[k][a] - lo.0[0], k) || within(hi.0[0] - x[k][a], k)
+                })
             });
             bits | (near as u64) << k
         })
@@ -200,6 +223,16 @@ impl PlaneLanes {
                     |a: usize| _mm256_mul_pd(_mm256_sub_pd(xs[a], load(&g[a])), load(&g[3 + a]));
                 let d = _mm256_add_pd(_mm256_add_pd(rel(0), rel(1)), rel(2));
                 near = _mm256_or_pd(near, _mm256_cmp_pd::<_CMP_NGE_UQ>(d, rb));
+            }
+            for (a, b) in self.axis.iter().enumerate() {
+                if let Some([lo, hi]) = b {
+                    for d in [
+                        _mm256_sub_pd(xs[a], load(lo)),
+                        _mm256_sub_pd(load(hi), xs[a]),
+                    ] {
+                        near = _mm256_or_pd(near, _mm256_cmp_pd::<_CMP_NGE_UQ>(d, rb));
+                    }
+                }
             }
             bits |= (_mm256_movemask_pd(near) as u64) << k;
             k += 4;
@@ -547,18 +580,24 @@ mod tests {
     use crate::scene::motion::{Motion, MotionKind, pose};
 
     /// The block test finds a particle near a wall exactly when the facet loop's own
-    /// distances would: five planes, points on either side and close to the reach, blocks
-    /// of four and with a tail, one radius for all or one each.
+    /// distances would: nine planes, four along axes, points on either side and close to
+    /// the reach, blocks of four and with a tail, one radius for all or one each.
     #[test]
     fn plane_lanes_are_near_exactly_when_a_facet_distance_is_below_the_radius() {
         use rand::{RngExt, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         let mut r3 = |s: Real| Vec3::from_fn(|_, _| s * (rng.random::<Real>() - 0.5));
-        let walls: Vec<WallGeom> = (0..5)
+        // Five planes at random and four along axes (the lanes' bounds): +z, -x and twice -y.
+        let axes = [
+            vec3(0.0, 0.0, 1.0),
+            vec3(-1.0, 0.0, 0.0),
+            vec3(0.0, -1.0, 0.0),
+        ];
+        let walls: Vec<WallGeom> = (0..9)
             .map(|k| {
                 let shape = WallShape::Plane {
                     point: r3(0.02),
-                    normal: r3(1.0),
+                    normal: if k < 5 { r3(1.0) } else { axes[(k - 5).min(2)] },
                 };
                 WallGeom::new(&shape, false, k, 0.01)
             })
@@ -567,6 +606,8 @@ mod tests {
         WallGeom::facets(&walls, &mut facets);
         let mut lanes = PlaneLanes::default();
         lanes.fill(&facets);
+        let axes = lanes.axis.iter().filter(|b| b.is_some()).count();
+        assert_eq!((lanes.planes.len(), axes), (5, 3));
         let (w, fs) = (&walls, &facets);
         let dist = |x: Vec3| fs.iter().map(move |f| w[f.wall].facet_of(f, x).0);
         // The loop skips a facet at `d >= r`.
