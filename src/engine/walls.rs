@@ -85,8 +85,9 @@ pub struct FacetRef {
 /// The facets' planes, when every live facet is one: blocks of particles are tested
 /// against all of them four particles at a time, so that the facet loop runs only for
 /// particles near a wall or touching one the step before (whose histories may need
-/// clearing). The distances are `facet_of`'s, operation for operation. `demdeck check`
-/// states the same rule (scene/build.rs).
+/// clearing). The distances are `facet_of`'s, operation for operation (for planes along an
+/// axis, to the bit for a finite position: see `axis`). `demdeck check` states the same rule
+/// (scene/build.rs).
 #[derive(Clone, Default)]
 pub struct PlaneLanes {
     all_planes: bool,
