@@ -173,16 +173,27 @@ impl Engine<'_> {
 
     /// Move the walls with motion laws to their place at `time`, with the velocities at
     /// `v_time`.
+    /// A pose depends on the laws and the time only, so walls driven alike (the plate deck's
+    /// five planes, shaken as one box) share one evaluation: each costs sines and cosines,
+    /// twice per step.
     fn move_walls(&mut self, time: Real, v_time: Real) {
+        let mut last: Option<(&[motion::Motion], motion::Pose)> = None;
         for (g, w) in self.walls.iter_mut().zip(self.scene.walls.values()) {
             if g.moving && !g.removed {
-                let mut pose = motion::pose(&w.motions, time);
-                if v_time != time {
-                    let at_v = motion::pose(&w.motions, v_time);
-                    pose.velocity = at_v.velocity;
-                    pose.omega = at_v.omega;
-                }
+                let pose = match last {
+                    Some((laws, pose)) if motion::same_laws(laws, &w.motions) => pose,
+                    _ => {
+                        let mut pose = motion::pose(&w.motions, time);
+                        if v_time != time {
+                            let at_v = motion::pose(&w.motions, v_time);
+                            pose.velocity = at_v.velocity;
+                            pose.omega = at_v.omega;
+                        }
+                        pose
+                    }
+                };
                 g.set_pose(pose);
+                last = Some((&w.motions, pose));
             }
         }
     }

@@ -95,6 +95,14 @@ impl Motion {
     }
 }
 
+/// Whether two lists of laws move a wall alike (names aside): then their poses are equal at
+/// every time.
+pub fn same_laws(a: &[Motion], b: &[Motion]) -> bool {
+    let alike =
+        |(m, n): (&Motion, &Motion)| m.kind == n.kind && m.start == n.start && m.stop == n.stop;
+    a.len() == b.len() && a.iter().zip(b).all(alike)
+}
+
 /// The pose at time `t` of a wall moved by `motions` (at most one rotation, see
 /// `scene::build`; translations add up).
 pub fn pose(motions: &[Motion], t: Real) -> Pose {
@@ -166,6 +174,29 @@ mod tests {
             );
             assert!((p.velocity.z - 1.2e-3 * om * (om * t).cos()).abs() < 1e-12);
         }
+    }
+
+    /// Laws alike but for their names share a pose (the engine evaluates it once); a law
+    /// differing in frequency, stop time or count does not.
+    #[test]
+    fn same_laws_ignore_names_only() {
+        let shake = |f: Real| {
+            m(MotionKind::Wiggle {
+                direction: vec3(0.0, 0.0, 1.0),
+                amplitude: 1.2e-3,
+                frequency: f,
+                phase: WigglePhase::Sin,
+            })
+        };
+        let (a, mut b) = (shake(54.0), shake(54.0));
+        b.name = "other".into();
+        let one = std::slice::from_ref;
+        assert!(same_laws(one(&a), one(&b)));
+        assert_eq!(pose(one(&a), 0.01), pose(one(&b), 0.01));
+        assert!(!same_laws(one(&a), &[shake(55.0)]));
+        assert!(!same_laws(one(&a), &[a.clone(), a.clone()]));
+        b.stop = 1.0;
+        assert!(!same_laws(one(&a), one(&b)));
     }
 
     #[test]
