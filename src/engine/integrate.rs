@@ -211,8 +211,9 @@ mod avx2 {
 
 /// Second half kick of one sphere: v += dt/2 f/m; w += dt/2 T/I. Returns whether its
 /// velocity or angular velocity is not finite or its speed exceeds [`guard::MAX_SPEED`].
-/// The position needs no test: the drift adds dt v(t + dt/2) = dt (v(t) + dt/2 f(t)/m),
-/// both terms of which this test passed at the step before, to a finite position.
+/// The position needs no test: the drift adds dt v(t + dt/2) to a finite position, so it
+/// can turn non-finite only through a non-finite v(t + dt/2), and then the kicked velocity,
+/// v(t + dt/2) plus a term, is not finite either and fails here in the same step.
 #[inline(always)]
 pub fn kick(
     (v, w): (&mut Vec3, &mut Vec3),

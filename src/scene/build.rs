@@ -755,10 +755,8 @@ pub fn plan_of(scene: &Scene) -> Plan {
     let planes = !facet_walls.is_empty()
         && (facet_walls.iter()).all(|s| matches!(s, WallShape::Plane { .. }));
     if planes {
-        let (n, s) = (
-            facet_walls.len(),
-            if facet_walls.len() == 1 { "" } else { "s" },
-        );
+        let n = facet_walls.len();
+        let s = if n == 1 { "" } else { "s" };
         notes.push(format!(
             "wall test: particles four at a time against {n} plane{s}; a particle away from all of them skips the wall loop"
         ));
