@@ -251,8 +251,7 @@ impl Cursor {
         let span = (self.slot, l.start[z.z1] as usize);
         let s1 = screen::run::<T, P>(&reads, span, (&mut *z.hist, z.s0), b);
         for q in q0..b.n {
-            let s = b.slot[q] as usize;
-            let (i, j) = (l.pi[s] as usize, l.pj[s] as usize);
+            let (s, i, j) = (b.slot[q] as usize, b.row[q] as usize, b.part[q] as usize);
             if !b.sized {
                 lanes::set(&mut b.ri, q, k.radius[i]);
                 lanes::set(&mut b.rj, q, k.radius[j]);
@@ -265,8 +264,6 @@ impl Cursor {
                 b.set_pair(q, &p.copied().unwrap_or_default());
             }
             let sp = l.split[i] as usize;
-            b.row[q] = i as u32;
-            b.part[q] = j as u32;
             b.slot[q] = (s - z.s0) as u32;
             b.dst[q] = if s < sp {
                 (j - z.z0) as u32

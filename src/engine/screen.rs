@@ -28,9 +28,9 @@ pub struct Reads<'a> {
 }
 
 /// Screen slots from `s` on, up to `end`, while the batch has room for four more lanes:
-/// append the touching ones to lanes `b.n..` (slot in [`Batch::slot`], separation,
-/// squared distance) and, with `T`, clear the others' history `hist[slot - h0]`. Returns
-/// the first slot not screened.
+/// append the touching ones to lanes `b.n..` (slot in [`Batch::slot`], its particles in
+/// [`Batch::row`] and [`Batch::part`], separation, squared distance) and, with `T`, clear
+/// the others' history `hist[slot - h0]`. Returns the first slot not screened.
 #[inline(always)]
 pub fn run<const T: bool, const P: bool>(
     r: &Reads,
@@ -73,6 +73,7 @@ fn plain<const T: bool, const P: bool>(
             }
             lanes::set(&mut b.dist2, q, dist2.0[m]);
             b.slot[q] = at[m] as u32;
+            (b.row[q], b.part[q]) = (i[m] as u32, j[m] as u32);
             n += (touch & 1) as usize;
             if T && live != 0 {
                 let h = &mut hist[g + m - h0];
@@ -217,6 +218,13 @@ mod avx2 {
                 let kept = _mm_loadu_si128(KEPT[m].as_ptr().cast());
                 let slots = _mm_add_epi32(kept, _mm_set1_epi32(g as i32));
                 _mm_storeu_si128(b.slot[n..n + 4].as_mut_ptr().cast(), slots);
+                // The slots' particles, compacted alike (as floats: the one 32-bit
+                // permute by register).
+                for (to, from) in [(&mut b.row, ig), (&mut b.part, jg)] {
+                    let v = _mm_castsi128_ps(_mm_loadu_si128(from.as_ptr().cast()));
+                    let v = _mm_castps_si128(_mm_permutevar_ps(v, kept));
+                    _mm_storeu_si128(to[n..n + 4].as_mut_ptr().cast(), v);
+                }
             }
             n += m.count_ones() as usize;
             if T {
@@ -252,9 +260,9 @@ mod tests {
     use rand::{RngExt, SeedableRng};
 
     /// Random spheres in a periodic box, every pair a slot: the AVX2 and the lane-by-lane
-    /// screens keep the same slots with the same separations and clear the same histories,
-    /// stopping where the batch is full; with one size, the broadcast radius sum keeps the
-    /// same slots as the radii loaded per slot.
+    /// screens keep the same slots (with their particles) with the same separations and
+    /// clear the same histories, stopping where the batch is full; with one size, the
+    /// broadcast radius sum keeps the same slots as the radii loaded per slot.
     #[test]
     fn both_screens_keep_the_same_slots_with_the_same_bits() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
@@ -290,6 +298,8 @@ mod tests {
                 };
                 assert!(s1 > s);
                 for q in 0..b.n {
+                    let slot = b.slot[q] as usize;
+                    assert_eq!((b.row[q], b.part[q]), (pi[slot], pj[slot]), "lane {q}");
                     let d: Vec<u64> = (0..3).map(|a| lanes::get(&b.d[a], q).to_bits()).collect();
                     out.push((b.slot[q], d, lanes::get(&b.dist2, q).to_bits()));
                 }
