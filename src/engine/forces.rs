@@ -250,19 +250,26 @@ impl Cursor {
         };
         let span = (self.slot, l.start[z.z1] as usize);
         let s1 = screen::run::<T, P>(&reads, span, (&mut *z.hist, z.s0), b);
+        // Sizes and laws per lane only where the batch does not hold them for all (a loop
+        // of its own: tested per lane, the flags cost more than the work of one size).
+        if !b.sized || b.uniform.is_none() {
+            for q in q0..b.n {
+                let (i, j) = (b.row[q] as usize, b.part[q] as usize);
+                if !b.sized {
+                    lanes::set(&mut b.ri, q, k.radius[i]);
+                    lanes::set(&mut b.rj, q, k.radius[j]);
+                    lanes::set(&mut b.inv_i, q, k.inv_inertia[i] + k.inv_inertia[j]);
+                }
+                if b.uniform.is_none() {
+                    // Lists hold only pairs with a law; a pair without one would get zero
+                    // constants, so no force.
+                    let p = c.plan.pair(k.template[i], k.template[j]);
+                    b.set_pair(q, &p.copied().unwrap_or_default());
+                }
+            }
+        }
         for q in q0..b.n {
             let (s, i, j) = (b.slot[q] as usize, b.row[q] as usize, b.part[q] as usize);
-            if !b.sized {
-                lanes::set(&mut b.ri, q, k.radius[i]);
-                lanes::set(&mut b.rj, q, k.radius[j]);
-                lanes::set(&mut b.inv_i, q, k.inv_inertia[i] + k.inv_inertia[j]);
-            }
-            if b.uniform.is_none() {
-                // Lists hold only pairs with a law; a pair without one would get zero
-                // constants, so no force.
-                let p = c.plan.pair(k.template[i], k.template[j]);
-                b.set_pair(q, &p.copied().unwrap_or_default());
-            }
             let sp = l.split[i] as usize;
             b.slot[q] = (s - z.s0) as u32;
             b.dst[q] = if s < sp {
