@@ -74,6 +74,11 @@ struct Grid {
     inv: Vec3,
     dims: [usize; 3],
     periodic: [bool; 3],
+    /// The axes from the one with the most cells (varying slowest in a cell's index) to the
+    /// one with the fewest.
+    axes: [usize; 3],
+    /// A cell's index is the sum of its coordinates times these.
+    stride: [usize; 3],
 }
 
 impl Grid {
@@ -86,7 +91,16 @@ impl Grid {
         c
     }
     fn index(&self, c: [usize; 3]) -> usize {
-        (c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]
+        c[0] * self.stride[0] + c[1] * self.stride[1] + c[2] * self.stride[2]
+    }
+    /// A cell index's coordinates (the fastest axis has stride 1).
+    fn coords_of(&self, cell: usize) -> [usize; 3] {
+        let ([a0, a1, a2], d) = (self.axes, self.dims);
+        let mut c = [0; 3];
+        c[a2] = cell % d[a2];
+        c[a1] = (cell / d[a2]) % d[a1];
+        c[a0] = cell / (d[a2] * d[a1]);
+        c
     }
     /// The cells at -1, 0, +1 around coordinate `c` along axis `a` (wrapped on periodic
     /// axes, where there are at least three distinct ones), and how many there are.
@@ -133,44 +147,70 @@ impl NeighborList {
         let grid = &grid;
         let (cell_start, in_cell) = (&self.cell_start, &self.in_cell);
         let cell_of = &self.cell_of;
+        // Particles in cell order (large sphere scenes, reordered before each build): a
+        // later cell holds only later particles and an earlier one only earlier ones, so a
+        // particle visits its own cell from itself on and the later cells of its 27, whose
+        // particles are a range of indices. Else every candidate is tested for j > i.
+        let in_order = cell_of.windows(2).all(|w| w[0] <= w[1]);
+        let all_paired = plan.pair.iter().all(Option::is_some);
         // Candidate pairs per block of particles, each particle's partners sorted by j.
         let block = |b: usize| {
             let mut counts = Vec::with_capacity(BLOCK);
             let mut js = Vec::new();
             for i in b * BLOCK..((b + 1) * BLOCK).min(n) {
                 let s = js.len();
+                let mut near = |j: usize| {
+                    if !all_paired && plan.pair(t[i], t[j]).is_none()
+                        || group.is_some_and(|g| g[i] == g[j])
+                    {
+                        return;
+                    }
+                    let cut = r[i] + r[j] + skin;
+                    let mut d = x[i] - x[j];
+                    if per.any {
+                        d = per.image(d);
+                    }
+                    if d.norm_squared() < cut * cut {
+                        js.push(j as u32);
+                    }
+                };
                 let c = cell_of[i] as usize;
-                let cx = c % grid.dims[0];
-                let cy = (c / grid.dims[0]) % grid.dims[1];
-                let cz = c / (grid.dims[0] * grid.dims[1]);
-                let (zs, nz) = grid.around(2, cz);
-                let (ys, ny) = grid.around(1, cy);
-                let (xs, nx) = grid.around(0, cx);
-                for &z in &zs[..nz] {
-                    for &y in &ys[..ny] {
-                        for &xx in &xs[..nx] {
-                            let cell = grid.index([xx, y, z]);
-                            let range = cell_start[cell] as usize..cell_start[cell + 1] as usize;
-                            for &j in &in_cell[range] {
-                                let j = j as usize;
-                                if j <= i
-                                    || plan.pair(t[i], t[j]).is_none()
-                                    || group.is_some_and(|g| g[i] == g[j])
-                                {
-                                    continue;
+                let at = grid.coords_of(c);
+                // The 27 cells in index order, the fastest axis innermost: in order, the
+                // ranges of cells adjacent in index join into one.
+                let [a0, a1, a2] = grid.axes;
+                let (s0, n0) = grid.around(a0, at[a0]);
+                let (s1, n1) = grid.around(a1, at[a1]);
+                let (s2, n2) = grid.around(a2, at[a2]);
+                let mut run = 0..0;
+                for &u in &s0[..n0] {
+                    for &v in &s1[..n1] {
+                        for &w in &s2[..n2] {
+                            let cell = u * grid.stride[a0] + v * grid.stride[a1] + w;
+                            let (a, e) = (cell_start[cell] as usize, cell_start[cell + 1] as usize);
+                            if in_order {
+                                let from = match cell.cmp(&c) {
+                                    std::cmp::Ordering::Less => continue,
+                                    std::cmp::Ordering::Equal => i + 1,
+                                    std::cmp::Ordering::Greater => a,
+                                };
+                                if from == run.end {
+                                    run.end = e;
+                                } else {
+                                    run.clone().for_each(&mut near);
+                                    run = from..e;
                                 }
-                                let cut = r[i] + r[j] + skin;
-                                let mut d = x[i] - x[j];
-                                if per.any {
-                                    d = per.image(d);
-                                }
-                                if d.norm_squared() < cut * cut {
-                                    js.push(j as u32);
+                            } else {
+                                for &j in &in_cell[a..e] {
+                                    if j as usize > i {
+                                        near(j as usize);
+                                    }
                                 }
                             }
                         }
                     }
                 }
+                run.for_each(&mut near);
                 js[s..].sort_unstable();
                 counts.push((js.len() - s) as u32);
             }
@@ -266,11 +306,19 @@ impl NeighborList {
                 1.0 / cell
             }
         });
+        let mut axes = [0, 1, 2];
+        axes.sort_by_key(|&a| std::cmp::Reverse(dims[a]));
+        let [a0, a1, a2] = axes;
+        let mut stride = [1; 3];
+        stride[a1] = dims[a2];
+        stride[a0] = dims[a2] * dims[a1];
         let grid = Grid {
             lo,
             inv,
             dims,
             periodic: per.axes,
+            axes,
+            stride,
         };
         let ncell = dims[0] * dims[1] * dims[2];
         self.cell_of.clear();
@@ -291,19 +339,8 @@ impl NeighborList {
     /// extent, the thickest for a given particle count, so the fewest pairs cross between
     /// zones.
     pub fn cell_order(&mut self, x: &[Vec3], r: &[Real], skin: Real, per: &Periodic) -> Vec<u32> {
-        let grid = self.bin(x, r, skin, per);
-        let mut axes = [0, 1, 2];
-        axes.sort_by_key(|&a| std::cmp::Reverse(grid.dims[a]));
-        let [a0, a1, a2] = axes;
-        let keys: Vec<u32> = (x.iter())
-            .map(|&p| {
-                let c = grid.coords(p);
-                ((c[a0] * grid.dims[a1] + c[a1]) * grid.dims[a2] + c[a2]) as u32
-            })
-            .collect();
-        let (mut first, mut order) = (Vec::new(), Vec::new());
-        counting_sort(&keys, grid.dims.iter().product(), &mut first, &mut order);
-        order
+        self.bin(x, r, skin, per);
+        self.in_cell.clone()
     }
 
     /// Copy each surviving pair's history from the old lists into the new ones (rows sorted
@@ -457,22 +494,32 @@ mod tests {
             .collect();
         let skin = 0.002;
         let mut nl = NeighborList::default();
-        nl.rebuild(&x, &r, &vec![0; n], &plan(), skin, None, &per, None);
-        let mut expected = Vec::new();
-        for i in 0..n {
-            for j in i + 1..n {
-                if per.image(x[i] - x[j]).norm() < r[i] + r[j] + skin {
-                    expected.push((i as u32, j as u32));
+        // In random order (every candidate tested for j > i), then in cell order (the later
+        // cells' ranges of indices).
+        let order = nl.cell_order(&x, &r, skin, &per);
+        let sorted = (order.iter().map(|&k| x[k as usize]).collect::<Vec<_>>())
+            .into_iter()
+            .zip(order.iter().map(|&k| r[k as usize]))
+            .unzip();
+        for (in_order, (x, r)) in [(false, (x, r)), (true, sorted)] {
+            nl.rebuild(&x, &r, &vec![0; n], &plan(), skin, None, &per, None);
+            assert_eq!(nl.cell_of.is_sorted(), in_order);
+            let mut expected = Vec::new();
+            for i in 0..n {
+                for j in i + 1..n {
+                    if per.image(x[i] - x[j]).norm() < r[i] + r[j] + skin {
+                        expected.push((i as u32, j as u32));
+                    }
                 }
             }
+            let got: Vec<(u32, u32)> = nl.pi.iter().copied().zip(nl.pj.iter().copied()).collect();
+            let across = expected
+                .iter()
+                .filter(|&&(i, j)| (x[i as usize] - x[j as usize]).norm() > 0.05)
+                .count();
+            assert!(across > 10, "only {across} pairs across the boundary");
+            assert_eq!(got, expected, "in cell order: {in_order}");
         }
-        let got: Vec<(u32, u32)> = nl.pi.iter().copied().zip(nl.pj.iter().copied()).collect();
-        let across = expected
-            .iter()
-            .filter(|&&(i, j)| (x[i as usize] - x[j as usize]).norm() > 0.05)
-            .count();
-        assert!(across > 10, "only {across} pairs across the boundary");
-        assert_eq!(got, expected);
     }
 
     #[test]
