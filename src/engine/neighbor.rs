@@ -4,8 +4,9 @@
 //! cross-zone slots, the grid-cell order large scenes are kept in, and tangential history
 //! carried across builds and reorderings.
 
+use super::lanes::F4;
 use super::periodic::Periodic;
-use crate::math::{Real, Vec3};
+use crate::math::{Lane, Real, Vec3};
 use crate::scene::TemplateId;
 use crate::scene::plan::Plan;
 use rayon::prelude::*;
@@ -153,13 +154,15 @@ impl NeighborList {
         // particles are a range of indices. Else every candidate is tested for j > i.
         let in_order = cell_of.windows(2).all(|w| w[0] <= w[1]);
         let all_paired = plan.pair.iter().all(Option::is_some);
+        // Ranges of candidates four at a time where every candidate only needs the distance.
+        let by_four = in_order && all_paired && group.is_none();
         // Candidate pairs per block of particles, each particle's partners sorted by j.
         let block = |b: usize| {
             let mut counts = Vec::with_capacity(BLOCK);
             let mut js = Vec::new();
             for i in b * BLOCK..((b + 1) * BLOCK).min(n) {
                 let s = js.len();
-                let mut near = |j: usize| {
+                let near = |j: usize, js: &mut Vec<u32>| {
                     if !all_paired && plan.pair(t[i], t[j]).is_none()
                         || group.is_some_and(|g| g[i] == g[j])
                     {
@@ -173,6 +176,10 @@ impl NeighborList {
                     if d.norm_squared() < cut * cut {
                         js.push(j as u32);
                     }
+                };
+                let flush = |run: std::ops::Range<usize>, js: &mut Vec<u32>| match by_four {
+                    true => near_range(&Probe { i, x, r, skin, per }, run, js),
+                    false => run.for_each(|j| near(j, js)),
                 };
                 let c = cell_of[i] as usize;
                 let at = grid.coords_of(c);
@@ -197,20 +204,20 @@ impl NeighborList {
                                 if from == run.end {
                                     run.end = e;
                                 } else {
-                                    run.clone().for_each(&mut near);
+                                    flush(run, &mut js);
                                     run = from..e;
                                 }
                             } else {
                                 for &j in &in_cell[a..e] {
                                     if j as usize > i {
-                                        near(j as usize);
+                                        near(j as usize, &mut js);
                                     }
                                 }
                             }
                         }
                     }
                 }
-                run.for_each(&mut near);
+                flush(run, &mut js);
                 js[s..].sort_unstable();
                 counts.push((js.len() - s) as u32);
             }
@@ -412,6 +419,66 @@ impl NeighborList {
                 let cross = (row.len() - inside) as u32;
                 self.cross0.push(self.cross0[i] + cross);
             }
+        }
+    }
+}
+
+/// A particle whose candidate partners are tested, with what the test reads.
+struct Probe<'a> {
+    i: usize,
+    x: &'a [Vec3],
+    r: &'a [Real],
+    skin: Real,
+    per: &'a Periodic,
+}
+
+/// Append the particles of `range` within the cutoff of `p.i` to `js`, in order, four at
+/// a time: AVX2 where the CPU has it (checked at run time).
+fn near_range(p: &Probe, range: std::ops::Range<usize>, js: &mut Vec<u32>) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked above.
+        return unsafe { near_range_avx2(p, range, js) };
+    }
+    near_range_by_four(p, range, js)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn near_range_avx2(p: &Probe, range: std::ops::Range<usize>, js: &mut Vec<u32>) {
+    near_range_by_four(p, range, js)
+}
+
+/// Each lane does the scalar test's operations ([`Periodic::image`], `norm_squared`, the
+/// cutoff r_i + r_j + skin), so the same pairs pass.
+#[inline(always)]
+fn near_range_by_four(p: &Probe, range: std::ops::Range<usize>, js: &mut Vec<u32>) {
+    let (xi, ri) = (p.x[p.i], p.r[p.i]);
+    let mut j = range.start;
+    while j + 4 <= range.end {
+        let (xs, rs) = (&p.x[j..j + 4], &p.r[j..j + 4]);
+        let d: [F4; 3] = std::array::from_fn(|a| {
+            let d = F4::splat(xi[a]) - F4(std::array::from_fn(|m| xs[m][a]));
+            if p.per.any { p.per.image_axis(a, d) } else { d }
+        });
+        let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let cut = F4::splat(ri) + F4(std::array::from_fn(|m| rs[m])) + F4::splat(p.skin);
+        let cut2 = cut * cut;
+        for m in 0..4 {
+            if d2.0[m] < cut2.0[m] {
+                js.push((j + m) as u32);
+            }
+        }
+        j += 4;
+    }
+    for j in j..range.end {
+        let mut d = xi - p.x[j];
+        if p.per.any {
+            d = p.per.image(d);
+        }
+        let cut = ri + p.r[j] + p.skin;
+        if d.norm_squared() < cut * cut {
+            js.push(j as u32);
         }
     }
 }
