@@ -411,13 +411,11 @@ fn batches<'b>(c: &Pass, kept: &'b mut Vec<Batch>, n: usize) -> &'b mut [Batch] 
     kept
 }
 
-/// Add the j-side force and torque of a particle's cross entries, summed in entry order, to
-/// its sums. Most particles have none and are left as they are, in both passes alike.
+/// Add the j-side force and torque of a particle's cross entries (some), summed in entry
+/// order, to its sums. Most particles have none and are left as they are, in both passes
+/// alike.
 #[inline(always)]
 fn add_cross(cross: &[SlotForce], entries: &[u32], (f, t): (&mut Vec3, &mut Vec3)) {
-    if entries.is_empty() {
-        return;
-    }
     let (mut fs, mut ts) = (Vec3::zeros(), Vec3::zeros());
     for &e in entries {
         let o = &cross[e as usize];
@@ -634,8 +632,10 @@ fn finish_range<const T: bool, const R: bool>(
         while i < range.end && n < WALLED {
             let r = i - o.i0;
             if let Some((buf, cin0, cin)) = cross {
-                let entries = &cin[cin0[i] as usize..cin0[i + 1] as usize];
-                add_cross(buf, entries, (&mut o.f[r], &mut o.t[r]));
+                let (e0, e1) = (cin0[i] as usize, cin0[i + 1] as usize);
+                if e0 != e1 {
+                    add_cross(buf, &cin[e0..e1], (&mut o.f[r], &mut o.t[r]));
+                }
             }
             let facets = o.touch[r] || s.near.of(c, k, i);
             if facets || c.has_mesh {
@@ -674,18 +674,22 @@ struct Closing {
     kick: bool,
 }
 
-/// Particle i's radius, template, 1/I, mass and 1/m (`one`: the plan's one size).
+/// Particle i's radius, template and 1/I (`one`: the plan's one size), for its walls.
 #[inline(always)]
-fn props(one: Option<OneSize>, k: &Consts, i: usize) -> (Real, u16, Real, Real, Real) {
+fn shape(one: Option<OneSize>, k: &Consts, i: usize) -> (Real, u16, Real) {
     match one {
-        Some(s) => (s.radius, 0, s.inv_inertia, s.mass, s.inv_mass),
-        None => (
-            k.radius[i],
-            k.template[i],
-            k.inv_inertia[i],
-            k.mass[i],
-            k.inv_mass[i],
-        ),
+        Some(s) => (s.radius, 0, s.inv_inertia),
+        None => (k.radius[i], k.template[i], k.inv_inertia[i]),
+    }
+}
+
+/// Particle i's 1/I, mass and 1/m, for its kick (each array read is bounds-checked, so
+/// the kick reads only these).
+#[inline(always)]
+fn masses(one: Option<OneSize>, k: &Consts, i: usize) -> (Real, Real, Real) {
+    match one {
+        Some(s) => (s.inv_inertia, s.mass, s.inv_mass),
+        None => (k.inv_inertia[i], k.mass[i], k.inv_mass[i]),
     }
 }
 
@@ -699,7 +703,7 @@ fn close(
     (v, w, f, t): (&mut Vec3, &mut Vec3, &mut Vec3, &mut Vec3),
     bad: &mut Option<usize>,
 ) {
-    let (_, _, inv_i, m, inv_m) = props(cl.one, k, i);
+    let (inv_i, m, inv_m) = masses(cl.one, k, i);
     *f += m * cl.gravity;
     if cl.kick && integrate::kick((v, w), (f, t), (inv_m, inv_i), cl.dt) {
         *bad = Some(bad.map_or(i, |b| b.min(i)));
@@ -721,7 +725,7 @@ fn wall_terms<const T: bool, const R: bool>(
     worst: &mut Worst,
 ) {
     let (x, dt) = (&k.x[i], c.plan.dt);
-    let (r, tpl, inv_i, _, _) = props(c.plan.uniform_sphere, k, i);
+    let (r, tpl, inv_i) = shape(c.plan.uniform_sphere, k, i);
     for fr in if facets { c.facets } else { &[] } {
         let h = &mut row[fr.slot];
         let wall = &c.walls[fr.wall];
