@@ -411,9 +411,8 @@ fn batches<'b>(c: &Pass, kept: &'b mut Vec<Batch>, n: usize) -> &'b mut [Batch] 
     kept
 }
 
-/// Add the j-side force and torque of a particle's cross entries (some), summed in entry
-/// order, to its sums. Most particles have none and are left as they are, in both passes
-/// alike.
+/// Add the j-side force and torque of a particle's cross entries (at least one), summed in
+/// entry order, to its sums. The finish skips the particles without any, most of them.
 #[inline(always)]
 fn add_cross(cross: &[SlotForce], entries: &[u32], (f, t): (&mut Vec3, &mut Vec3)) {
     let (mut fs, mut ts) = (Vec3::zeros(), Vec3::zeros());

@@ -162,24 +162,18 @@ impl NeighborList {
             let mut js = Vec::new();
             for i in b * BLOCK..((b + 1) * BLOCK).min(n) {
                 let s = js.len();
-                let near = |j: usize, js: &mut Vec<u32>| {
-                    if !all_paired && plan.pair(t[i], t[j]).is_none()
-                        || group.is_some_and(|g| g[i] == g[j])
-                    {
-                        return;
-                    }
-                    let cut = r[i] + r[j] + skin;
-                    let mut d = x[i] - x[j];
-                    if per.any {
-                        d = per.image(d);
-                    }
-                    if d.norm_squared() < cut * cut {
-                        js.push(j as u32);
-                    }
+                let p = Probe {
+                    i,
+                    x,
+                    r,
+                    skin,
+                    per,
+                    laws: (!all_paired).then_some((plan, t)),
+                    group,
                 };
                 let flush = |run: std::ops::Range<usize>, js: &mut Vec<u32>| match by_four {
-                    true => near_range(&Probe { i, x, r, skin, per }, run, js),
-                    false => run.for_each(|j| near(j, js)),
+                    true => near_range(&p, run, js),
+                    false => run.for_each(|j| p.test(j, js)),
                 };
                 let c = cell_of[i] as usize;
                 let at = grid.coords_of(c);
@@ -210,7 +204,7 @@ impl NeighborList {
                             } else {
                                 for &j in &in_cell[a..e] {
                                     if j as usize > i {
-                                        near(j as usize, &mut js);
+                                        p.test(j as usize, &mut js);
                                     }
                                 }
                             }
@@ -423,13 +417,37 @@ impl NeighborList {
     }
 }
 
-/// A particle whose candidate partners are tested, with what the test reads.
+/// A particle whose candidate partners are tested, with what the test reads: the plan and
+/// templates where some pairs have no law, the bodies' groups.
 struct Probe<'a> {
     i: usize,
     x: &'a [Vec3],
     r: &'a [Real],
     skin: Real,
     per: &'a Periodic,
+    laws: Option<(&'a Plan, &'a [TemplateId])>,
+    group: Option<&'a [u32]>,
+}
+
+impl Probe<'_> {
+    /// Append j if the pair has a law, is not in one body, and is within the cutoff.
+    #[inline(always)]
+    fn test(&self, j: usize, js: &mut Vec<u32>) {
+        let i = self.i;
+        if self.laws.is_some_and(|(p, t)| p.pair(t[i], t[j]).is_none())
+            || self.group.is_some_and(|g| g[i] == g[j])
+        {
+            return;
+        }
+        let cut = self.r[i] + self.r[j] + self.skin;
+        let mut d = self.x[i] - self.x[j];
+        if self.per.any {
+            d = self.per.image(d);
+        }
+        if d.norm_squared() < cut * cut {
+            js.push(j as u32);
+        }
+    }
 }
 
 /// Append the particles of `range` within the cutoff of `p.i` to `js`, in order, four at
@@ -472,14 +490,7 @@ fn near_range_by_four(p: &Probe, range: std::ops::Range<usize>, js: &mut Vec<u32
         j += 4;
     }
     for j in j..range.end {
-        let mut d = xi - p.x[j];
-        if p.per.any {
-            d = p.per.image(d);
-        }
-        let cut = ri + p.r[j] + p.skin;
-        if d.norm_squared() < cut * cut {
-            js.push(j as u32);
-        }
+        p.test(j, js);
     }
 }
 

@@ -220,11 +220,12 @@ mod avx2 {
                 _mm_storeu_si128(b.slot[n..n + 4].as_mut_ptr().cast(), slots);
                 // The slots' particles, compacted alike (as floats: the one 32-bit
                 // permute by register).
-                for (to, from) in [(&mut b.row, ig), (&mut b.part, jg)] {
+                let compact = |from: &[u32]| {
                     let v = _mm_castsi128_ps(_mm_loadu_si128(from.as_ptr().cast()));
-                    let v = _mm_castps_si128(_mm_permutevar_ps(v, kept));
-                    _mm_storeu_si128(to[n..n + 4].as_mut_ptr().cast(), v);
-                }
+                    _mm_castps_si128(_mm_permutevar_ps(v, kept))
+                };
+                _mm_storeu_si128(b.row[n..n + 4].as_mut_ptr().cast(), compact(ig));
+                _mm_storeu_si128(b.part[n..n + 4].as_mut_ptr().cast(), compact(jg));
             }
             n += m.count_ones() as usize;
             if T {
