@@ -160,7 +160,9 @@ impl NeighborList {
         let block = |b: usize| {
             let mut counts = Vec::with_capacity(BLOCK);
             let mut js = Vec::new();
-            for i in b * BLOCK..((b + 1) * BLOCK).min(n) {
+            let first = b * BLOCK;
+            for (k, &c) in cell_of[first..(first + BLOCK).min(n)].iter().enumerate() {
+                let (i, c) = (first + k, c as usize);
                 let s = js.len();
                 let p = Probe {
                     i,
@@ -175,7 +177,6 @@ impl NeighborList {
                     true => near_range(&p, run, js),
                     false => run.for_each(|j| p.test(j, js)),
                 };
-                let c = cell_of[i] as usize;
                 let at = grid.coords_of(c);
                 // The 27 cells in index order, the fastest axis innermost: in order, the
                 // ranges of cells adjacent in index join into one.
