@@ -241,6 +241,26 @@ fn check_names_the_plane_wall_test_only_for_planes() {
     assert_eq!(note("decks/drum.deck"), None);
 }
 
+/// `check` names the neighbour build's visit: in cell order, the later cells four candidates
+/// at a time, for the large sphere beds; every cell with a j > i test for the small plate and
+/// for clumps.
+#[test]
+fn check_names_the_neighbour_build() {
+    let note = |deck: &str| check_line(deck, "neighbour build:").unwrap_or_default();
+    let ordered = "neighbour build: cell order: a particle's own cell from itself on and the later of its 27 cells, as ranges of indices; four candidates at a time";
+    let whole = "neighbour build: each particle's 27 cells, every candidate tested for j > i";
+    assert_eq!(note("decks/bench/bed.deck"), ordered);
+    assert_eq!(note("decks/bench/mix.deck"), ordered);
+    assert_eq!(
+        note("decks/vibrating_plate.deck"),
+        format!("{whole} (below 1024 particles, kept in insertion order)")
+    );
+    assert_eq!(
+        note("decks/bench/clumps.deck"),
+        format!("{whole} (a body's members are not in cell order)")
+    );
+}
+
 /// `check` names the one-size kernels for a scene of one sphere template only: the bed of
 /// 5 mm spheres, not the mix of three sizes, nor the clumps.
 #[test]

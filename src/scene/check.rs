@@ -441,6 +441,7 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
         let _ = writeln!(o, "  {note}");
     }
     let _ = writeln!(o, "  force pass: {}", force_pass(spheres, plan.clumps));
+    let _ = writeln!(o, "  neighbour build: {}", neighbour_build(spheres, plan));
     let _ = writeln!(o, "  pair law: {}", crate::engine::lanes::kernel());
     let _ = writeln!(
         o,
@@ -449,6 +450,27 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
         BYTES_PER_PARTICLE
     );
     o
+}
+
+/// The candidate test of the neighbour build (see `engine/neighbor.rs`), in words.
+fn neighbour_build(spheres: usize, plan: &Plan) -> String {
+    use crate::engine::neighbor::ZONED_FROM;
+    let whole = "each particle's 27 cells, every candidate tested for j > i";
+    if plan.clumps {
+        format!("{whole} (a body's members are not in cell order)")
+    } else if spheres < ZONED_FROM {
+        format!("{whole} (below {ZONED_FROM} particles, kept in insertion order)")
+    } else {
+        let test = if plan.pair.iter().all(Option::is_some) {
+            "four candidates at a time"
+        } else {
+            "each candidate's law looked up (some template pairs have none)"
+        };
+        format!(
+            "cell order: a particle's own cell from itself on and the later of its 27 cells, \
+             as ranges of indices; {test}"
+        )
+    }
 }
 
 /// The force pass `spheres` particles get (see `engine/forces.rs`), in words.
