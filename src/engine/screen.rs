@@ -219,13 +219,16 @@ mod avx2 {
                 let slots = _mm_add_epi32(kept, _mm_set1_epi32(g as i32));
                 _mm_storeu_si128(b.slot[n..n + 4].as_mut_ptr().cast(), slots);
                 // The slots' particles, compacted alike (as floats: the one 32-bit
-                // permute by register).
-                let compact = |from: &[u32]| {
-                    let v = _mm_castsi128_ps(_mm_loadu_si128(from.as_ptr().cast()));
-                    _mm_castps_si128(_mm_permutevar_ps(v, kept))
-                };
-                _mm_storeu_si128(b.row[n..n + 4].as_mut_ptr().cast(), compact(ig));
-                _mm_storeu_si128(b.part[n..n + 4].as_mut_ptr().cast(), compact(jg));
+                // permute by register), where some touch: where few do (a fluidized bed),
+                // the compaction cost more than it saved.
+                if m != 0 {
+                    let compact = |from: &[u32]| {
+                        let v = _mm_castsi128_ps(_mm_loadu_si128(from.as_ptr().cast()));
+                        _mm_castps_si128(_mm_permutevar_ps(v, kept))
+                    };
+                    _mm_storeu_si128(b.row[n..n + 4].as_mut_ptr().cast(), compact(ig));
+                    _mm_storeu_si128(b.part[n..n + 4].as_mut_ptr().cast(), compact(jg));
+                }
             }
             n += m.count_ones() as usize;
             if T {
