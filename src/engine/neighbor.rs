@@ -153,7 +153,7 @@ impl NeighborList {
         // particle visits its own cell from itself on and the later cells of its 27, whose
         // particles are a range of indices. Else every candidate is tested for j > i.
         let in_order = cell_of.windows(2).all(|w| w[0] <= w[1]);
-        let all_paired = plan.pair.iter().all(Option::is_some);
+        let all_paired = plan.every_pair_has_law();
         // Ranges of candidates four at a time where every candidate only needs the distance.
         let by_four = in_order && all_paired && group.is_none();
         // Candidate pairs per block of particles, each particle's partners sorted by j.

@@ -454,14 +454,14 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
 
 /// The candidate test of the neighbour build (see `engine/neighbor.rs`), in words.
 fn neighbour_build(spheres: usize, plan: &Plan) -> String {
-    use crate::engine::neighbor::ZONED_FROM;
+    use crate::engine::REORDER_FROM;
     let whole = "each particle's 27 cells, every candidate tested for j > i";
     if plan.clumps {
         format!("{whole} (a body's members are not in cell order)")
-    } else if spheres < ZONED_FROM {
-        format!("{whole} (below {ZONED_FROM} particles, kept in insertion order)")
+    } else if spheres < REORDER_FROM {
+        format!("{whole} (below {REORDER_FROM} particles, kept in insertion order)")
     } else {
-        let test = if plan.pair.iter().all(Option::is_some) {
+        let test = if plan.every_pair_has_law() {
             "four candidates at a time"
         } else {
             "each candidate's law looked up (some template pairs have none)"

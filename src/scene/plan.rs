@@ -54,6 +54,10 @@ impl Plan {
     pub fn wall(&self, t: u16, w: usize) -> Option<&PairParams> {
         self.wall[t as usize * self.n_walls + w].as_ref()
     }
+    /// Every template pair has a law (the neighbour build then skips the lookup).
+    pub fn every_pair_has_law(&self) -> bool {
+        self.pair.iter().all(Option::is_some)
+    }
 }
 
 impl Plan {
