@@ -134,12 +134,90 @@ fn drift_plain(
     (disp2, out)
 }
 
-/// [`drift_plain`] with each `Vec3` in one register: the same operations per component.
+/// [`drift_plain`] four particles at a time: their 12 doubles of each array in three
+/// registers, [x0 y0 z0 x1] [y1 z1 x2 y2] [z2 x3 y3 z3], so that every load and store is a
+/// whole register (a `Vec3` per register took a masked load per array and two stores per
+/// vector); the same operations per component, the rest of the chunk plain.
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use super::*;
-    use crate::engine::lanes::avx2::{load3, store3};
     use std::arch::x86_64::*;
+
+    /// Four consecutive particles' `Vec3`s in three registers.
+    type Four = [__m256d; 3];
+
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn load4(a: &[Vec3]) -> Four {
+        let p = a[..4].as_ptr() as *const Real;
+        // SAFETY: the 12 contiguous doubles of four `Vec3`s (three `f64`s each, no padding).
+        unsafe { [0, 4, 8].map(|o| _mm256_loadu_pd(p.add(o))) }
+    }
+
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn store4(a: &mut [Vec3], r: Four) {
+        let p = a[..4].as_mut_ptr() as *mut Real;
+        // SAFETY: as in `load4`.
+        unsafe { (0..3).for_each(|k| _mm256_storeu_pd(p.add(4 * k), r[k])) }
+    }
+
+    /// `a + b * c`, register by register.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn add_mul(a: Four, b: Four, c: Four) -> Four {
+        std::array::from_fn(|k| _mm256_add_pd(a[k], _mm256_mul_pd(b[k], c[k])))
+    }
+
+    /// Four per-particle factors over their particles' components: [c0 c0 c0 c1]
+    /// [c1 c1 c2 c2] [c2 c3 c3 c3].
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn spread(c: __m256d) -> Four {
+        [
+            _mm256_permute4x64_pd::<0x40>(c),
+            _mm256_permute4x64_pd::<0xA5>(c),
+            _mm256_permute4x64_pd::<0xFE>(c),
+        ]
+    }
+
+    /// One value per axis over the components: [b0 b1 b2 b0] [b1 b2 b0 b1] [b2 b0 b1 b2].
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn per_axis(b: [Real; 3]) -> Four {
+        [
+            _mm256_setr_pd(b[0], b[1], b[2], b[0]),
+            _mm256_setr_pd(b[1], b[2], b[0], b[1]),
+            _mm256_setr_pd(b[2], b[0], b[1], b[2]),
+        ]
+    }
+
+    /// Of a comparison over the components, bit m set if any of particle m's three is.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn any_of_three(m: Four) -> u32 {
+        let bits = |r: __m256d| _mm256_movemask_pd(r) as u32;
+        let g = bits(m[0]) | bits(m[1]) << 4 | bits(m[2]) << 8;
+        let g = g | g >> 1 | g >> 2;
+        (g & 1) | (g >> 2 & 2) | (g >> 4 & 4) | (g >> 6 & 8)
+    }
+
+    /// Each particle's (x² + y²) + z², as `norm_squared` sums them, for particles 0, 3, 2,
+    /// 1 in that lane order (the fewest shuffles; only their largest is wanted).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn norm2(d: Four) -> __m256d {
+        let s = d.map(|r| _mm256_mul_pd(r, r));
+        // [x0 x3 x2 x1], [y1 y0 y3 y2] -> [y0 y3 y2 y1], [z2 z1 z0 z3] -> [z0 z3 z2 z1].
+        let x = _mm256_blend_pd::<0b0010>(_mm256_blend_pd::<0b0100>(s[0], s[1]), s[2]);
+        let y = _mm256_blend_pd::<0b0100>(_mm256_blend_pd::<0b1001>(s[0], s[1]), s[2]);
+        let z = _mm256_blend_pd::<0b1001>(_mm256_blend_pd::<0b0010>(s[0], s[1]), s[2]);
+        let (y, z) = (
+            _mm256_permute4x64_pd::<0x39>(y),
+            _mm256_permute4x64_pd::<0x4E>(z),
+        );
+        _mm256_add_pd(_mm256_add_pd(x, y), z)
+    }
 
     #[target_feature(enable = "avx2")]
     pub fn drift(
@@ -153,59 +231,83 @@ mod avx2 {
         assert!(f.len() == n && t.len() == n && inv.holds(n));
         // Wrapped along periodic axes only: the others' bounds infinite.
         let wrap_at = |b: Vec3, far: Real| {
-            _mm256_setr_pd(
-                if per.axes[0] { b[0] } else { far },
-                if per.axes[1] { b[1] } else { far },
-                if per.axes[2] { b[2] } else { far },
-                0.0,
-            )
+            per_axis(std::array::from_fn(
+                |a| if per.axes[a] { b[a] } else { far },
+            ))
         };
         let (wlo, whi) = (
             wrap_at(per.lo, Real::NEG_INFINITY),
             wrap_at(per.hi, Real::INFINITY),
         );
-        let (lo, hi) = (load3(&removal.lo), load3(&removal.hi));
-        let vdt = _mm256_set1_pd(dt);
-        let (mut disp2, mut out) = (0.0, 0);
-        for k in 0..n {
-            let (im, ii) = inv.at(k);
-            let nv = _mm256_add_pd(
-                load3(&v[k]),
-                _mm256_mul_pd(load3(&f[k]), _mm256_set1_pd(h * im)),
-            );
-            let mut p = _mm256_add_pd(load3(&x[k]), _mm256_mul_pd(nv, vdt));
-            let nw = _mm256_add_pd(
-                load3(&w[k]),
-                _mm256_mul_pd(load3(&t[k]), _mm256_set1_pd(h * ii)),
-            );
-            store3(&mut w[k], nw);
-            store3(&mut v[k], nv);
+        let (lo, hi) = (per_axis(removal.lo.into()), per_axis(removal.hi.into()));
+        let vdt = [_mm256_set1_pd(dt); 3];
+        let vh = _mm256_set1_pd(h);
+        let (mut far, mut out) = (_mm256_setzero_pd(), 0);
+        let whole = n - n % 4;
+        for k in (0..whole).step_by(4) {
+            let (cm, ci) = match inv {
+                Inverse::One(m, i) => ([_mm256_set1_pd(h * m); 3], [_mm256_set1_pd(h * i); 3]),
+                Inverse::Each(m, i) => {
+                    // SAFETY: `holds(n)` above, and k + 4 <= n.
+                    let at = |a: &[Real]| unsafe { _mm256_loadu_pd(a[k..k + 4].as_ptr()) };
+                    (
+                        spread(_mm256_mul_pd(vh, at(m))),
+                        spread(_mm256_mul_pd(vh, at(i))),
+                    )
+                }
+            };
+            let nv = add_mul(load4(&v[k..]), load4(&f[k..]), cm);
+            let mut p = add_mul(load4(&x[k..]), nv, vdt);
+            let nw = add_mul(load4(&w[k..]), load4(&t[k..]), ci);
+            store4(&mut w[k..], nw);
+            store4(&mut v[k..], nv);
+            store4(&mut x[k..], p);
             if per.any {
-                let off = _mm256_or_pd(
-                    _mm256_cmp_pd::<_CMP_LT_OQ>(p, wlo),
-                    _mm256_cmp_pd::<_CMP_GE_OQ>(p, whi),
-                );
-                // Rare: the scalar wrap, which also shifts the build position.
-                if _mm256_movemask_pd(off) & 0b111 != 0 {
-                    let mut q = Vec3::zeros();
-                    store3(&mut q, p);
-                    per.wrap_with(&mut q, &mut xb[k]);
-                    p = load3(&q);
+                let off = any_of_three(std::array::from_fn(|r| {
+                    _mm256_or_pd(
+                        _mm256_cmp_pd::<_CMP_LT_OQ>(p[r], wlo[r]),
+                        _mm256_cmp_pd::<_CMP_GE_OQ>(p[r], whi[r]),
+                    )
+                }));
+                // Rare: the scalar wrap, which also shifts the build positions.
+                if off != 0 {
+                    for m in (0..4).filter(|m| off >> m & 1 != 0) {
+                        per.wrap_with(&mut x[k + m], &mut xb[k + m]);
+                    }
+                    p = load4(&x[k..]);
                 }
             }
-            store3(&mut x[k], p);
-            let outside = _mm256_or_pd(
-                _mm256_cmp_pd::<_CMP_LT_OQ>(p, lo),
-                _mm256_cmp_pd::<_CMP_GT_OQ>(p, hi),
-            );
-            out += (_mm256_movemask_pd(outside) & 0b111 != 0) as usize;
-            let d = _mm256_sub_pd(p, load3(&xb[k]));
-            let d2 = _mm256_mul_pd(d, d);
-            let (lo2, hi2) = (_mm256_castpd256_pd128(d2), _mm256_extractf128_pd::<1>(d2));
-            let sum = _mm_add_sd(_mm_add_sd(lo2, _mm_unpackhi_pd(lo2, lo2)), hi2);
-            disp2 = Real::max(disp2, _mm_cvtsd_f64(sum));
+            let outside = any_of_three(std::array::from_fn(|r| {
+                _mm256_or_pd(
+                    _mm256_cmp_pd::<_CMP_LT_OQ>(p[r], lo[r]),
+                    _mm256_cmp_pd::<_CMP_GT_OQ>(p[r], hi[r]),
+                )
+            }));
+            out += outside.count_ones() as usize;
+            let b = load4(&xb[k..]);
+            let d = std::array::from_fn(|r| _mm256_sub_pd(p[r], b[r]));
+            // `max_pd(a, b)` returns b where a is NaN, as `Real::max` ignores a NaN.
+            far = _mm256_max_pd(norm2(d), far);
         }
-        (disp2, out)
+        let mut lanes = [0.0; 4];
+        // SAFETY: four doubles.
+        unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), far) };
+        let tail = match inv {
+            Inverse::One(..) => inv,
+            Inverse::Each(m, i) => Inverse::Each(&m[whole..], &i[whole..]),
+        };
+        let (disp2, rest) = drift_plain(
+            (
+                &mut x[whole..],
+                &mut v[whole..],
+                &mut w[whole..],
+                &mut xb[whole..],
+            ),
+            (&f[whole..], &t[whole..], tail),
+            (removal, per),
+            (h, dt),
+        );
+        (lanes.into_iter().fold(disp2, Real::max), out + rest)
     }
 }
 
@@ -243,7 +345,8 @@ mod tests {
     #[test]
     fn both_drifts_give_the_same_bits() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        let n = 500;
+        // Not a multiple of four: the vector drift's last particles go the plain way.
+        let n = 503;
         let domain = Aabb {
             lo: Vec3::new(0.0, -0.01, 0.0),
             hi: Vec3::new(0.02, 0.01, 0.05),
@@ -301,5 +404,41 @@ mod tests {
             .filter(|(a, b)| a != *b)
             .count();
         assert!(shifted > 10, "{shifted} build coordinates shifted");
+    }
+
+    /// Every particle outside the box counts once, whichever of four it is and along
+    /// whichever axis (the vector drift tests four particles' twelve coordinates at once),
+    /// and the largest displacement is whichever particle's it is.
+    #[test]
+    fn each_particle_outside_counts_once() {
+        let domain = Aabb {
+            lo: Vec3::zeros(),
+            hi: Vec3::repeat(1.0),
+        };
+        let per = Periodic::from_domain(domain, [false; 3]);
+        let n = 8;
+        let z = vec![Vec3::zeros(); n];
+        for a in 0..3 {
+            for m in 0..n {
+                let mut x = vec![Vec3::repeat(0.5); n];
+                let (mut v, mut w, mut xb) = (z.clone(), z.clone(), x.clone());
+                x[m][a] = 1.5;
+                x[(m + 3) % n][a] = -0.5;
+                // Particle m moved the farthest: 1 along a (the other 0.5 back).
+                xb[(m + 3) % n][a] = 0.0;
+                let got = drift(
+                    (&mut x, &mut v, &mut w, &mut xb),
+                    (&z, &z, Inverse::One(1.0, 1.0)),
+                    (&domain, &per),
+                    (0.5, 1.0),
+                );
+                assert_eq!(
+                    got,
+                    (1.0, 2),
+                    "particles {m} and {} along axis {a}",
+                    (m + 3) % n
+                );
+            }
+        }
     }
 }

@@ -398,18 +398,6 @@ pub(crate) mod avx2 {
         unsafe { _mm256_maskload_pd(a.as_ptr(), _mm256_setr_epi64x(-1, -1, -1, 0)) }
     }
 
-    /// The first three lanes of `v` into `a`.
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    pub fn store3(a: &mut Vec3, v: __m256d) {
-        let p = a.as_mut_ptr();
-        // SAFETY: the three doubles of `a`.
-        unsafe {
-            _mm_storeu_pd(p, _mm256_castpd256_pd128(v));
-            _mm_store_sd(p.add(2), _mm256_extractf128_pd::<1>(v));
-        }
-    }
-
     /// Four (x, y, z, _) rows as three columns: x0..x3, y0..y3, z0..z3.
     #[target_feature(enable = "avx2")]
     #[inline]
