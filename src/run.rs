@@ -561,6 +561,7 @@ impl<'a> Driver<'a> {
             stages: self.stages,
             measures,
             timings_s: timings(self.eng.counters()),
+            neighbor_builds: self.eng.counters().builds,
             interrupted: self.interrupted,
             warnings,
             dumps: self

@@ -58,6 +58,18 @@ fn drop_deck_rebound_ratio_equals_restitution() {
     let peak = s["measures"]["max_overlap_ratio"]["max"].as_f64().unwrap();
     assert!(peak > 0.005 && peak < 0.006, "peak overlap {peak}");
     assert_eq!(s["warnings"], serde_json::json!([]), "{}", s["warnings"]);
+    // The lists are rebuilt each time the sphere has moved half the 0.5 mm skin: along the
+    // 50 mm fall and the rise after the bounce (at e, for the 0.15 s less the fall time).
+    let (g, h, half_skin): (f64, f64, f64) = (9.81, 0.05, 0.25e-3);
+    let v0 = (2.0 * g * h).sqrt();
+    let after = 0.15 - v0 / g;
+    let rise = e * v0 * after - 0.5 * g * after * after;
+    let expected = 1.0 + (h + rise) / half_skin;
+    let builds = s["neighbor_builds"].as_f64().expect("neighbour builds");
+    assert!(
+        (builds - expected).abs() <= 3.0,
+        "{builds} neighbour builds, expected {expected:.1} (one per 0.25 mm travelled)"
+    );
 }
 
 #[test]

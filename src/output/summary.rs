@@ -70,6 +70,9 @@ pub struct Summary {
     pub measures: IndexMap<String, MeasureSummary>,
     /// Wall-clock seconds per engine stage.
     pub timings_s: IndexMap<String, f64>,
+    /// Neighbour-list builds (LIGGGHTS's "Neighbor list builds"), with `timings_s` counted
+    /// from this process's start (a restarted run counts its own).
+    pub neighbor_builds: u64,
     /// Stopped early by an interrupt (Ctrl-C): every dump got a last frame at `sim_time_s`.
     pub interrupted: bool,
     /// Things the user should know about the result (e.g. overlaps above the study's 0.5 %).
