@@ -254,13 +254,13 @@ fn check_names_the_plane_wall_test_only_for_planes() {
 }
 
 /// `check` names the neighbour build's visit: in cell order, the later cells four candidates
-/// at a time, for the large sphere beds; every cell with a j > i test for the small plate and
-/// for clumps.
+/// at a time, for the large sphere beds; the later cells with the pairs sorted into rows
+/// after for the small plate and for clumps.
 #[test]
 fn check_names_the_neighbour_build() {
     let note = |deck: &str| check_line(deck, "neighbour build:").unwrap_or_default();
     let ordered = "neighbour build: cell order: a particle's own cell from itself on and the later of its 27 cells, as ranges of indices; four candidates at a time";
-    let whole = "neighbour build: each particle's 27 cells, every candidate tested for j > i";
+    let whole = "neighbour build: the particles visited in cell order, each its own cell's later particles and the later of its 27 cells; the pairs sorted into rows after";
     assert_eq!(note("decks/bench/bed.deck"), ordered);
     assert_eq!(note("decks/bench/mix.deck"), ordered);
     assert_eq!(

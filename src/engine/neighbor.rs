@@ -10,6 +10,7 @@ use crate::math::{Lane, Real, Vec3};
 use crate::scene::TemplateId;
 use crate::scene::plan::Plan;
 use rayon::prelude::*;
+use std::ops::Range;
 
 /// Particles per parallel block of the list build.
 const BLOCK: usize = 256;
@@ -119,6 +120,39 @@ impl Grid {
             (out, k)
         }
     }
+
+    /// The positions in cell order after `k` in its own cell `c`, then those of the later of
+    /// c's 27 cells, as ranges (cells adjacent in index joined into one), to `f`.
+    #[inline(always)]
+    fn later(&self, cell_start: &[u32], c: usize, k: usize, mut f: impl FnMut(Range<usize>)) {
+        let at = self.coords_of(c);
+        // The 27 cells in index order, the fastest axis innermost (stride 1).
+        let [a0, a1, a2] = self.axes;
+        let (s0, n0) = self.around(a0, at[a0]);
+        let (s1, n1) = self.around(a1, at[a1]);
+        let (s2, n2) = self.around(a2, at[a2]);
+        let mut run = 0..0;
+        for &u in &s0[..n0] {
+            for &v in &s1[..n1] {
+                for &w in &s2[..n2] {
+                    let cell = u * self.stride[a0] + v * self.stride[a1] + w;
+                    let from = match cell.cmp(&c) {
+                        std::cmp::Ordering::Less => continue,
+                        std::cmp::Ordering::Equal => k + 1,
+                        std::cmp::Ordering::Greater => cell_start[cell] as usize,
+                    };
+                    let end = cell_start[cell + 1] as usize;
+                    if from == run.end {
+                        run.end = end;
+                    } else {
+                        f(run);
+                        run = from..end;
+                    }
+                }
+            }
+        }
+        f(run);
+    }
 }
 
 impl NeighborList {
@@ -146,74 +180,46 @@ impl NeighborList {
         let n = x.len();
         let grid = self.bin(x, r, skin, per);
         let grid = &grid;
-        let (cell_start, in_cell) = (&self.cell_start, &self.in_cell);
-        let cell_of = &self.cell_of;
-        // Particles in cell order (large sphere scenes, reordered before each build): a
-        // later cell holds only later particles and an earlier one only earlier ones, so a
-        // particle visits its own cell from itself on and the later cells of its 27, whose
-        // particles are a range of indices. Else every candidate is tested for j > i.
+        let (cell_start, in_cell, cell_of) = (&self.cell_start, &self.in_cell, &self.cell_of);
+        // Each particle, taken in cell order, meets its own cell's later particles and the
+        // later of its 27 cells, whose particles are ranges of positions in that order: each
+        // pair once. In a scene kept in cell order (large sphere scenes, reordered before
+        // each build) positions are indices, and the pairs come in rows; else they are sorted
+        // into rows after.
         let in_order = cell_of.windows(2).all(|w| w[0] <= w[1]);
         let all_paired = plan.every_pair_has_law();
         // Ranges of candidates four at a time where every candidate only needs the distance.
         let by_four = in_order && all_paired && group.is_none();
-        // Candidate pairs per block of particles, each particle's partners sorted by j.
+        let p = Probe {
+            x,
+            r,
+            skin,
+            per,
+            laws: (!all_paired).then_some((plan, t)),
+            group,
+        };
+        // Per block of positions, each particle's partners (in order: its row, sorted by j).
         let block = |b: usize| {
             let mut counts = Vec::with_capacity(BLOCK);
             let mut js = Vec::new();
-            let first = b * BLOCK;
-            for (k, &c) in cell_of[first..(first + BLOCK).min(n)].iter().enumerate() {
-                let (i, c) = (first + k, c as usize);
+            for k in b * BLOCK..((b + 1) * BLOCK).min(n) {
+                let i = in_cell[k] as usize;
                 let s = js.len();
-                let p = Probe {
-                    i,
-                    x,
-                    r,
-                    skin,
-                    per,
-                    laws: (!all_paired).then_some((plan, t)),
-                    group,
-                };
-                let flush = |run: std::ops::Range<usize>, js: &mut Vec<u32>| match by_four {
-                    true => near_range(&p, run, js),
-                    false => run.for_each(|j| p.test(j, js)),
-                };
-                let at = grid.coords_of(c);
-                // The 27 cells in index order, the fastest axis innermost: in order, the
-                // ranges of cells adjacent in index join into one.
-                let [a0, a1, a2] = grid.axes;
-                let (s0, n0) = grid.around(a0, at[a0]);
-                let (s1, n1) = grid.around(a1, at[a1]);
-                let (s2, n2) = grid.around(a2, at[a2]);
-                let mut run = 0..0;
-                for &u in &s0[..n0] {
-                    for &v in &s1[..n1] {
-                        for &w in &s2[..n2] {
-                            let cell = u * grid.stride[a0] + v * grid.stride[a1] + w;
-                            let (a, e) = (cell_start[cell] as usize, cell_start[cell + 1] as usize);
-                            if in_order {
-                                let from = match cell.cmp(&c) {
-                                    std::cmp::Ordering::Less => continue,
-                                    std::cmp::Ordering::Equal => i + 1,
-                                    std::cmp::Ordering::Greater => a,
-                                };
-                                if from == run.end {
-                                    run.end = e;
-                                } else {
-                                    flush(run, &mut js);
-                                    run = from..e;
-                                }
-                            } else {
-                                for &j in &in_cell[a..e] {
-                                    if j as usize > i {
-                                        p.test(j as usize, &mut js);
-                                    }
-                                }
+                grid.later(cell_start, cell_of[i] as usize, k, |run| {
+                    match (in_order, by_four) {
+                        (true, true) => near_range(&p, i, run, &mut js),
+                        (true, false) => run.for_each(|j| p.test(i, j, &mut js)),
+                        // The lower index first, as the rows take the pair.
+                        (false, _) => (in_cell[run].iter()).for_each(|&j| {
+                            if p.near(i.min(j as usize), i.max(j as usize)) {
+                                js.push(j);
                             }
-                        }
+                        }),
                     }
+                });
+                if in_order {
+                    js[s..].sort_unstable();
                 }
-                flush(run, &mut js);
-                js[s..].sort_unstable();
                 counts.push((js.len() - s) as u32);
             }
             (counts, js)
@@ -224,20 +230,18 @@ impl NeighborList {
         } else {
             (0..nblocks).map(block).collect()
         };
-
-        let total: usize = blocks.iter().map(|b| b.1.len()).sum();
-        let mut start = Vec::with_capacity(n + 1);
+        let (start, pj) = if in_order {
+            rows_in_order(n, &blocks)
+        } else {
+            rows_of_pairs(n, in_cell, &blocks)
+        };
+        let total = pj.len();
         let mut pi = Vec::with_capacity(total);
-        let mut pj = Vec::with_capacity(total);
-        start.push(0u32);
-        let mut i = 0u32;
-        for (counts, js) in &blocks {
-            for &c in counts {
-                pi.extend(std::iter::repeat_n(i, c as usize));
-                start.push(start.last().unwrap() + c);
-                i += 1;
-            }
-            pj.extend_from_slice(js);
+        for i in 0..n {
+            pi.extend(std::iter::repeat_n(
+                i as u32,
+                (start[i + 1] - start[i]) as usize,
+            ));
         }
         let mut hist = vec![Vec3::zeros(); total];
         self.carry_history(&start, &pj, &mut hist, remap);
@@ -418,10 +422,9 @@ impl NeighborList {
     }
 }
 
-/// A particle whose candidate partners are tested, with what the test reads: the plan and
-/// templates where some pairs have no law, the bodies' groups.
+/// What the test of a candidate pair reads: the plan and templates where some pairs have
+/// no law, the bodies' groups.
 struct Probe<'a> {
-    i: usize,
     x: &'a [Vec3],
     r: &'a [Real],
     skin: Real,
@@ -431,48 +434,53 @@ struct Probe<'a> {
 }
 
 impl Probe<'_> {
-    /// Append j if the pair has a law, is not in one body, and is within the cutoff.
+    /// Whether the pair has a law, is not in one body, and is within the cutoff.
     #[inline(always)]
-    fn test(&self, j: usize, js: &mut Vec<u32>) {
-        let i = self.i;
+    fn near(&self, i: usize, j: usize) -> bool {
         if self.laws.is_some_and(|(p, t)| p.pair(t[i], t[j]).is_none())
             || self.group.is_some_and(|g| g[i] == g[j])
         {
-            return;
+            return false;
         }
         let cut = self.r[i] + self.r[j] + self.skin;
         let mut d = self.x[i] - self.x[j];
         if self.per.any {
             d = self.per.image(d);
         }
-        if d.norm_squared() < cut * cut {
+        d.norm_squared() < cut * cut
+    }
+
+    /// Append j if near i.
+    #[inline(always)]
+    fn test(&self, i: usize, j: usize, js: &mut Vec<u32>) {
+        if self.near(i, j) {
             js.push(j as u32);
         }
     }
 }
 
-/// Append the particles of `range` within the cutoff of `p.i` to `js`, in order, four at
-/// a time: AVX2 where the CPU has it (checked at run time).
-fn near_range(p: &Probe, range: std::ops::Range<usize>, js: &mut Vec<u32>) {
+/// Append the particles of `range` within the cutoff of `i` to `js`, in order, four at a
+/// time: AVX2 where the CPU has it (checked at run time).
+fn near_range(p: &Probe, i: usize, range: Range<usize>, js: &mut Vec<u32>) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, checked above.
-        return unsafe { near_range_avx2(p, range, js) };
+        return unsafe { near_range_avx2(p, i, range, js) };
     }
-    near_range_by_four(p, range, js)
+    near_range_by_four(p, i, range, js)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn near_range_avx2(p: &Probe, range: std::ops::Range<usize>, js: &mut Vec<u32>) {
-    near_range_by_four(p, range, js)
+fn near_range_avx2(p: &Probe, i: usize, range: Range<usize>, js: &mut Vec<u32>) {
+    near_range_by_four(p, i, range, js)
 }
 
 /// Each lane does the scalar test's operations ([`Periodic::image`], `norm_squared`, the
 /// cutoff r_i + r_j + skin), so the same pairs pass.
 #[inline(always)]
-fn near_range_by_four(p: &Probe, range: std::ops::Range<usize>, js: &mut Vec<u32>) {
-    let (xi, ri) = (p.x[p.i], p.r[p.i]);
+fn near_range_by_four(p: &Probe, i: usize, range: Range<usize>, js: &mut Vec<u32>) {
+    let (xi, ri) = (p.x[i], p.r[i]);
     let mut j = range.start;
     while j + 4 <= range.end {
         let (xs, rs) = (&p.x[j..j + 4], &p.r[j..j + 4]);
@@ -491,8 +499,60 @@ fn near_range_by_four(p: &Probe, range: std::ops::Range<usize>, js: &mut Vec<u32
         j += 4;
     }
     for j in j..range.end {
-        p.test(j, js);
+        p.test(i, j, js);
     }
+}
+
+/// Row starts and partners from blocks of rows in index order (a scene in cell order).
+fn rows_in_order(n: usize, blocks: &[(Vec<u32>, Vec<u32>)]) -> (Vec<u32>, Vec<u32>) {
+    let total: usize = blocks.iter().map(|b| b.1.len()).sum();
+    let mut start = Vec::with_capacity(n + 1);
+    let mut pj = Vec::with_capacity(total);
+    start.push(0u32);
+    for (counts, js) in blocks {
+        for &c in counts {
+            start.push(start.last().unwrap() + c);
+        }
+        pj.extend_from_slice(js);
+    }
+    (start, pj)
+}
+
+/// Row starts and partners from the partners found per position in cell order
+/// (`in_cell`): each pair goes to the row of its lower index, each row sorted.
+fn rows_of_pairs(
+    n: usize,
+    in_cell: &[u32],
+    blocks: &[(Vec<u32>, Vec<u32>)],
+) -> (Vec<u32>, Vec<u32>) {
+    // Every pair as (lower, higher), in the order found.
+    let pairs = |f: &mut dyn FnMut(u32, u32)| {
+        for (b, (counts, js)) in blocks.iter().enumerate() {
+            let mut s = 0;
+            for (k, &c) in counts.iter().enumerate() {
+                let i = in_cell[b * BLOCK + k];
+                for &j in &js[s..s + c as usize] {
+                    f(i.min(j), i.max(j));
+                }
+                s += c as usize;
+            }
+        }
+    };
+    let mut start = vec![0u32; n + 1];
+    pairs(&mut |a, _| start[a as usize + 1] += 1);
+    for i in 0..n {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start[..n].to_vec();
+    let mut pj = vec![0u32; start[n] as usize];
+    pairs(&mut |a, b| {
+        pj[fill[a as usize] as usize] = b;
+        fill[a as usize] += 1;
+    });
+    for i in 0..n {
+        pj[start[i] as usize..start[i + 1] as usize].sort_unstable();
+    }
+    (start, pj)
 }
 
 /// Counting sort of items 0.. by `keys` (each below `nkeys`): `first` gets the nkeys + 1
@@ -573,8 +633,8 @@ mod tests {
             .collect();
         let skin = 0.002;
         let mut nl = NeighborList::default();
-        // In random order (every candidate tested for j > i), then in cell order (the later
-        // cells' ranges of indices).
+        // In random order (the pairs sorted into rows after), then in cell order (rows as
+        // found).
         let order = nl.cell_order(&x, &r, skin, &per);
         let sorted = (order.iter().map(|&k| x[k as usize]).collect::<Vec<_>>())
             .into_iter()

@@ -455,11 +455,12 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
 /// The candidate test of the neighbour build (see `engine/neighbor.rs`), in words.
 fn neighbour_build(spheres: usize, plan: &Plan) -> String {
     use crate::engine::REORDER_FROM;
-    let whole = "each particle's 27 cells, every candidate tested for j > i";
+    let sorted = "the particles visited in cell order, each its own cell's later particles and \
+                  the later of its 27 cells; the pairs sorted into rows after";
     if plan.clumps {
-        format!("{whole} (a body's members are not in cell order)")
+        format!("{sorted} (a body's members are not in cell order)")
     } else if spheres < REORDER_FROM {
-        format!("{whole} (below {REORDER_FROM} particles, kept in insertion order)")
+        format!("{sorted} (below {REORDER_FROM} particles, kept in insertion order)")
     } else {
         let test = if plan.every_pair_has_law() {
             "four candidates at a time"
