@@ -564,6 +564,16 @@ impl Near {
         }
         self.bits >> (i % NEAR_BLOCK) & 1 != 0
     }
+
+    /// Whether none of particles i..i + 4 may be (false where they straddle two blocks).
+    #[inline(always)]
+    fn none_of_four(&mut self, c: &Pass, k: &Consts, i: usize) -> bool {
+        if i / NEAR_BLOCK != (i + 3) / NEAR_BLOCK {
+            return false;
+        }
+        self.of(c, k, i);
+        self.bits >> (i % NEAR_BLOCK) & 0b1111 == 0
+    }
 }
 
 /// The arrays the finish of a run of particles writes, from particle `i0` on: velocities,
@@ -630,6 +640,36 @@ fn finish_range<const T: bool, const R: bool>(
         let mut n = 0;
         while i < range.end && n < WALLED {
             let r = i - o.i0;
+            // Four at once where none is near a wall.
+            if i + 4 <= range.end
+                && !c.has_mesh
+                && !o.touch[r..r + 4].contains(&true)
+                && s.near.none_of_four(c, k, i)
+            {
+                if let Some((buf, cin0, cin)) = cross {
+                    for q in 0..4 {
+                        let (e0, e1) = (cin0[i + q] as usize, cin0[i + q + 1] as usize);
+                        if e0 != e1 {
+                            add_cross(buf, &cin[e0..e1], (&mut o.f[r + q], &mut o.t[r + q]));
+                        }
+                    }
+                }
+                let body = (
+                    &mut o.v[r..r + 4],
+                    &mut o.w[r..r + 4],
+                    &mut o.f[r..r + 4],
+                    &o.t[r..r + 4],
+                );
+                let masses =
+                    integrate::Masses::of(cl.one, (k.mass, k.inv_mass, k.inv_inertia), i..i + 4);
+                let bad = integrate::close_four(body, masses, cl.gravity, cl.dt, cl.kick);
+                if bad != 0 {
+                    let b = i + bad.trailing_zeros() as usize;
+                    s.bad = Some(s.bad.map_or(b, |x| x.min(b)));
+                }
+                i += 4;
+                continue;
+            }
             if let Some((buf, cin0, cin)) = cross {
                 let (e0, e1) = (cin0[i] as usize, cin0[i + 1] as usize);
                 if e0 != e1 {

@@ -31,11 +31,13 @@ pub fn initial(
         w,
         f,
         torque,
+        mass,
         inv_mass,
         inv_inertia,
         ..
     } = st;
-    let (f, torque, inv_mass, inv_inertia) = (&*f, &*torque, &*inv_mass, &*inv_inertia);
+    let (f, torque) = (&*f, &*torque);
+    let masses = (&mass[..], &inv_mass[..], &inv_inertia[..]);
     // Chunks of `chunk`, each a plain loop: cheaper than a zip of per-item producers.
     (
         x.par_chunks_mut(chunk),
@@ -47,10 +49,7 @@ pub fn initial(
         .enumerate()
         .map(|(b, (x, v, w, xb))| {
             let r = b * chunk..b * chunk + x.len();
-            let inv = match one {
-                Some(s) => Inverse::One(s.inv_mass, s.inv_inertia),
-                None => Inverse::Each(&inv_mass[r.clone()], &inv_inertia[r.clone()]),
-            };
+            let inv = Masses::of(one, masses, r.clone());
             let own = (&f[r.clone()], &torque[r], inv);
             drift((x, v, w, xb), own, (removal, per), (h, dt))
         })
@@ -65,30 +64,51 @@ type Moving<'a> = (
     &'a mut [Vec3],
 );
 /// Forces, torques, inverse masses and inertias of the same chunk.
-type Pushes<'a> = (&'a [Vec3], &'a [Vec3], Inverse<'a>);
+type Pushes<'a> = (&'a [Vec3], &'a [Vec3], Masses<'a>);
 
-/// Inverse masses and inertias: per particle, or one pair for all (one sphere size).
+/// Masses, inverse masses and inverse inertias: per particle, or one for all (one sphere
+/// size).
 #[derive(Clone, Copy)]
-enum Inverse<'a> {
-    Each(&'a [Real], &'a [Real]),
-    One(Real, Real),
+pub enum Masses<'a> {
+    Each(&'a [Real], &'a [Real], &'a [Real]),
+    One(Real, Real, Real),
 }
 
-impl Inverse<'_> {
-    /// Particle k's (1/m, 1/I).
+impl<'a> Masses<'a> {
+    /// The plan's one size, or the particles' `r` of these arrays.
+    pub fn of(
+        one: Option<OneSize>,
+        (m, inv_m, inv_i): (&'a [Real], &'a [Real], &'a [Real]),
+        r: std::ops::Range<usize>,
+    ) -> Self {
+        match one {
+            Some(s) => Masses::One(s.mass, s.inv_mass, s.inv_inertia),
+            None => Masses::Each(&m[r.clone()], &inv_m[r.clone()], &inv_i[r]),
+        }
+    }
+
+    /// Particle k's (m, 1/m, 1/I).
     #[inline(always)]
-    fn at(&self, k: usize) -> (Real, Real) {
+    fn at(&self, k: usize) -> (Real, Real, Real) {
         match *self {
-            Inverse::Each(m, i) => (m[k], i[k]),
-            Inverse::One(m, i) => (m, i),
+            Masses::Each(m, im, ii) => (m[k], im[k], ii[k]),
+            Masses::One(m, im, ii) => (m, im, ii),
         }
     }
 
     /// Whether it holds `n` particles' values.
     fn holds(&self, n: usize) -> bool {
         match self {
-            Inverse::Each(m, i) => m.len() == n && i.len() == n,
-            Inverse::One(..) => true,
+            Masses::Each(m, im, ii) => m.len() == n && im.len() == n && ii.len() == n,
+            Masses::One(..) => true,
+        }
+    }
+
+    /// From particle `k` on.
+    fn from(self, k: usize) -> Self {
+        match self {
+            Masses::Each(m, im, ii) => Masses::Each(&m[k..], &im[k..], &ii[k..]),
+            one => one,
         }
     }
 }
@@ -114,7 +134,7 @@ fn drift_plain(
     let (mut disp2, mut out) = (0.0, 0);
     let moving = x.iter_mut().zip(v).zip(w.iter_mut().zip(xb));
     for (k, (((x, v), (w, xb)), (f, t))) in moving.zip(f.iter().zip(t)).enumerate() {
-        let (im, ii) = inv.at(k);
+        let (_, im, ii) = inv.at(k);
         // Worked on in registers and stored once (reloading what was just stored costs a
         // store-to-load forward per particle).
         let nv = *v + f * (h * im);
@@ -181,6 +201,32 @@ mod avx2 {
         ]
     }
 
+    /// The first four particles' m, 1/m and 1/I over their components, each times its
+    /// `scale` if given (`h * im` as the scalar path multiplies it).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn factors(k: Masses, scale: [Option<__m256d>; 3]) -> [Four; 3] {
+        let scaled = |a: Real, s: Option<__m256d>| {
+            let a = _mm256_set1_pd(a);
+            [s.map_or(a, |s| _mm256_mul_pd(s, a)); 3]
+        };
+        match k {
+            Masses::One(m, im, ii) => [
+                scaled(m, scale[0]),
+                scaled(im, scale[1]),
+                scaled(ii, scale[2]),
+            ],
+            Masses::Each(m, im, ii) => {
+                let at = |a: &[Real], s: Option<__m256d>| {
+                    // SAFETY: four doubles (the slice is checked).
+                    let a = unsafe { _mm256_loadu_pd(a[..4].as_ptr()) };
+                    spread(s.map_or(a, |s| _mm256_mul_pd(s, a)))
+                };
+                [at(m, scale[0]), at(im, scale[1]), at(ii, scale[2])]
+            }
+        }
+    }
+
     /// One value per axis over the components: [b0 b1 b2 b0] [b1 b2 b0 b1] [b2 b0 b1 b2].
     #[target_feature(enable = "avx2")]
     #[inline]
@@ -220,6 +266,35 @@ mod avx2 {
     }
 
     #[target_feature(enable = "avx2")]
+    pub fn close_four(
+        (v, w, f, t): Closing,
+        k: Masses,
+        gravity: Vec3,
+        dt: Real,
+        kick: bool,
+    ) -> u32 {
+        let h = _mm256_set1_pd(0.5 * dt);
+        let [m, cm, ci] = factors(k, [None, Some(h), Some(h)]);
+        let nf = add_mul(load4(f), m, per_axis(gravity.into()));
+        store4(f, nf);
+        if !kick {
+            return 0;
+        }
+        let nv = add_mul(load4(v), nf, cm);
+        let nw = add_mul(load4(w), load4(t), ci);
+        store4(v, nv);
+        store4(w, nw);
+        // `<=` and `<` are false for NaN, as in `kick`.
+        let ok = _mm256_and_pd(
+            _mm256_cmp_pd::<_CMP_LE_OQ>(norm2(nv), _mm256_set1_pd(LIMIT2)),
+            _mm256_cmp_pd::<_CMP_LT_OQ>(norm2(nw), _mm256_set1_pd(Real::INFINITY)),
+        );
+        // Lanes 0, 1, 2, 3 hold particles 0, 3, 2, 1 (`norm2`).
+        let lanes = !_mm256_movemask_pd(ok) as u32 & 0b1111;
+        (lanes & 0b0101) | (lanes >> 2 & 0b0010) | (lanes << 2 & 0b1000)
+    }
+
+    #[target_feature(enable = "avx2")]
     pub fn drift(
         (x, v, w, xb): Moving,
         (f, t, inv): Pushes,
@@ -245,17 +320,7 @@ mod avx2 {
         let (mut far, mut out) = (_mm256_setzero_pd(), 0);
         let whole = n - n % 4;
         for k in (0..whole).step_by(4) {
-            let (cm, ci) = match inv {
-                Inverse::One(m, i) => ([_mm256_set1_pd(h * m); 3], [_mm256_set1_pd(h * i); 3]),
-                Inverse::Each(m, i) => {
-                    // SAFETY: `holds(n)` above, and k + 4 <= n.
-                    let at = |a: &[Real]| unsafe { _mm256_loadu_pd(a[k..k + 4].as_ptr()) };
-                    (
-                        spread(_mm256_mul_pd(vh, at(m))),
-                        spread(_mm256_mul_pd(vh, at(i))),
-                    )
-                }
-            };
+            let [_, cm, ci] = factors(inv.from(k), [None, Some(vh), Some(vh)]);
             let nv = add_mul(load4(&v[k..]), load4(&f[k..]), cm);
             let mut p = add_mul(load4(&x[k..]), nv, vdt);
             let nw = add_mul(load4(&w[k..]), load4(&t[k..]), ci);
@@ -292,10 +357,7 @@ mod avx2 {
         let mut lanes = [0.0; 4];
         // SAFETY: four doubles.
         unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), far) };
-        let tail = match inv {
-            Inverse::One(..) => inv,
-            Inverse::Each(m, i) => Inverse::Each(&m[whole..], &i[whole..]),
-        };
+        let tail = inv.from(whole);
         let (disp2, rest) = drift_plain(
             (
                 &mut x[whole..],
@@ -330,8 +392,38 @@ pub fn kick(
     (*v, *w) = (nv, nw);
     // `<=` is false for NaN, so a NaN velocity fails too; `&`, not `&&`: every particle
     // takes this test, and branches cost more.
-    const LIMIT2: Real = guard::MAX_SPEED * guard::MAX_SPEED;
     !((nv.norm_squared() <= LIMIT2) & nw.norm_squared().is_finite())
+}
+
+/// The kick's speed limit, squared.
+const LIMIT2: Real = guard::MAX_SPEED * guard::MAX_SPEED;
+
+/// The sums (`f`, `t`) and velocities of four consecutive particles.
+pub type Closing<'a> = (&'a mut [Vec3], &'a mut [Vec3], &'a mut [Vec3], &'a [Vec3]);
+
+/// Gravity onto the first four particles' forces, `f += m g`, then (with `kick`) their
+/// closing half kicks as [`kick`], with the same bits: bit q is set if particle q's kicked
+/// state is not finite or too fast.
+#[inline(always)]
+pub fn close_four(body: Closing, k: Masses, gravity: Vec3, dt: Real, kick: bool) -> u32 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked above.
+        return unsafe { avx2::close_four(body, k, gravity, dt, kick) };
+    }
+    close_four_plain(body, k, gravity, dt, kick)
+}
+
+fn close_four_plain((v, w, f, t): Closing, k: Masses, gravity: Vec3, dt: Real, kick: bool) -> u32 {
+    let mut bad = 0;
+    for q in 0..4 {
+        let (m, im, ii) = k.at(q);
+        f[q] += m * gravity;
+        if kick && self::kick((&mut v[q], &mut w[q]), (&f[q], &t[q]), (im, ii), dt) {
+            bad |= 1 << q;
+        }
+    }
+    bad
 }
 
 #[cfg(test)]
@@ -369,7 +461,9 @@ mod tests {
             (0..n).map(|_| 1e4 * rng.random::<Real>()).collect(),
             (0..n).map(|_| 1e9 * rng.random::<Real>()).collect(),
         );
-        let run = |plain: bool, inv: Inverse| {
+        // The drift reads no mass.
+        let m = vec![Real::NAN; n];
+        let run = |plain: bool, inv: Masses| {
             let (mut x, mut v, mut w, mut xb) = (x.clone(), v.clone(), w.clone(), xb.clone());
             let m = (&mut x[..], &mut v[..], &mut w[..], &mut xb[..]);
             let k = (&f[..], &t[..], inv);
@@ -386,13 +480,13 @@ mod tests {
             };
             (r.0.to_bits(), r.1, bits(&x), bits(&v), bits(&w), bits(&xb))
         };
-        let each = Inverse::Each(&im, &ii);
+        let each = Masses::Each(&m, &im, &ii);
         let (plain, vector) = (run(true, each), run(false, each));
         assert_eq!(plain, vector);
         // One mass and inertia for all, broadcast or loaded: the same bits.
         let (im1, ii1) = (vec![im[0]; n], vec![ii[0]; n]);
-        let loaded = run(false, Inverse::Each(&im1, &ii1));
-        let one = Inverse::One(im[0], ii[0]);
+        let loaded = run(false, Masses::Each(&m, &im1, &ii1));
+        let one = Masses::One(Real::NAN, im[0], ii[0]);
         assert_eq!(run(true, one), loaded);
         assert_eq!(run(false, one), loaded);
         // Some particles left along z, some wrapped (their build positions shifted).
@@ -428,7 +522,7 @@ mod tests {
                 xb[(m + 3) % n][a] = 0.0;
                 let got = drift(
                     (&mut x, &mut v, &mut w, &mut xb),
-                    (&z, &z, Inverse::One(1.0, 1.0)),
+                    (&z, &z, Masses::One(1.0, 1.0, 1.0)),
                     (&domain, &per),
                     (0.5, 1.0),
                 );
@@ -438,6 +532,60 @@ mod tests {
                     "particles {m} and {} along axis {a}",
                     (m + 3) % n
                 );
+            }
+        }
+    }
+
+    /// The AVX2 and the plain close of four particles give the same bits, and flag each
+    /// particle left too fast or not finite, whichever of the four it is.
+    #[test]
+    fn both_closes_give_the_same_bits_and_flags() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let mut r3 = |s: Real| Vec3::from_fn(|_, _| s * (rng.random::<Real>() - 0.5));
+        let n = 4;
+        let (v, w, f, t): (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, Vec<Vec3>) = (
+            (0..n).map(|_| r3(4.0)).collect(),
+            (0..n).map(|_| r3(90.0)).collect(),
+            (0..n).map(|_| r3(1e-3)).collect(),
+            (0..n).map(|_| r3(1e-6)).collect(),
+        );
+        let mass: Vec<Real> = (0..n).map(|k| 1e-4 * (1.0 + k as Real)).collect();
+        let im: Vec<Real> = mass.iter().map(|m| 1.0 / m).collect();
+        let ii: Vec<Real> = mass.iter().map(|m| 4e5 / m).collect();
+        let g = Vec3::new(0.1, -0.2, -9.81);
+        let bits = |a: &[Vec3]| -> Vec<u64> {
+            a.iter()
+                .flat_map(|p| p.iter().map(|c| c.to_bits()))
+                .collect()
+        };
+        type Moving = (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>);
+        let run = |plain: bool, k: Masses, (mut v, mut w, mut f): Moving, kick: bool| {
+            let body = (&mut v[..], &mut w[..], &mut f[..], &t[..]);
+            let bad = if plain {
+                close_four_plain(body, k, g, 3e-6, kick)
+            } else {
+                close_four(body, k, g, 3e-6, kick)
+            };
+            (bad, bits(&v), bits(&w), bits(&f))
+        };
+        let both = |k: Masses, state: Moving, kick: bool| {
+            let plain = run(true, k, state.clone(), kick);
+            assert_eq!(plain, run(false, k, state, kick));
+            plain.0
+        };
+        let each = Masses::Each(&mass, &im, &ii);
+        let one = Masses::One(mass[0], im[0], ii[0]);
+        let state = (v.clone(), w.clone(), f.clone());
+        for k in [each, one] {
+            assert_eq!(both(k, state.clone(), true), 0);
+            assert_eq!(both(k, state.clone(), false), 0);
+            for q in 0..4 {
+                // Too fast, or a spin not finite: flagged, whichever particle it is.
+                let (mut fast, mut spin) = (state.clone(), state.clone());
+                fast.0[q] = Vec3::new(0.0, 2.0 * guard::MAX_SPEED, 0.0);
+                spin.1[q][2] = Real::NAN;
+                assert_eq!(both(k, fast, true), 1 << q, "too fast: particle {q}");
+                assert_eq!(both(k, spin, true), 1 << q, "spin: particle {q}");
             }
         }
     }
