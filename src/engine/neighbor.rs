@@ -28,6 +28,11 @@ pub const CROSS_SHARE: f64 = 0.1;
 /// A slot's share of the force pass's work, in units of a particle's own (see
 /// `split_zones`).
 const SLOT_WORK: u64 = 6;
+/// A touching slot's further share (the law runs per touching pair; a slot in contact holds
+/// tangential history). By slots alone, the settled 5/7/10 mm 2,000 bed's lower zone, with
+/// more contacts per slot, took 0.44 s of pass 1 against the upper one's 0.32 s (either
+/// thread); with this, 0.40 against 0.38 s.
+const CONTACT_WORK: u64 = 12;
 
 /// The most zones of a scene of `n` particles: none below [`ZONED_FROM`], two below four
 /// times that (enough for two threads, with half the cross-zone terms of four), then
@@ -378,9 +383,10 @@ impl NeighborList {
     /// index the slots that cross them.
     fn zone(&mut self, n: usize) {
         let nz = zone_count(n);
-        self.split_zones(n, nz);
+        let work = if nz > 1 { self.work(n) } else { vec![0, 1] };
+        self.split_zones(n, nz, &work);
         if nz > 2 && self.cross0[n] as f64 > CROSS_SHARE * self.pj.len() as f64 {
-            self.split_zones(n, 2);
+            self.split_zones(n, 2, &work);
         }
         // The cross entries in order, keyed by their target particle.
         let targets: Vec<u32> = (0..n)
@@ -390,18 +396,31 @@ impl NeighborList {
         counting_sort(&targets, n, &mut self.cin0, &mut self.cin);
     }
 
+    /// The work before each particle (`n + 1` sums): its slots, its touching slots again,
+    /// plus a little per particle (in pass 1 of the 20,000 bed 18 ns per slot and 3 ns per
+    /// particle).
+    fn work(&self, n: usize) -> Vec<u64> {
+        let mut work = Vec::with_capacity(n + 1);
+        let mut sum = 0;
+        work.push(0);
+        for i in 0..n {
+            let row = &self.hist[self.start[i] as usize..self.start[i + 1] as usize];
+            let touching = row.iter().filter(|h| **h != Vec3::zeros()).count() as u64;
+            sum += SLOT_WORK * row.len() as u64 + CONTACT_WORK * touching + 1;
+            work.push(sum);
+        }
+        work
+    }
+
     /// `nz` zones of consecutive particles and equal work, each row split at its first cross
     /// slot. Equal particle counts were uneven: a 20,000 bed's floor quarter holds 12 % more
     /// slots than its top quarter and took 12 % longer, the other thread waiting.
-    fn split_zones(&mut self, n: usize, nz: usize) {
-        // The work before particle i: its slots, plus a little per particle (in pass 1 of
-        // the 20,000 bed 18 ns per slot and 3 ns per particle).
-        let work = |i: usize| SLOT_WORK * self.start[i] as u64 + i as u64;
-        let total = work(n);
+    fn split_zones(&mut self, n: usize, nz: usize, work: &[u64]) {
+        let total = work[n];
         self.zones.clear();
         let mut i = 0;
         for z in 0..=nz as u64 {
-            while i < n && work(i) < total * z / nz as u64 {
+            while i < n && work[i] < total * z / nz as u64 {
                 i += 1;
             }
             self.zones.push(i as u32);
@@ -754,11 +773,9 @@ mod tests {
         let mut nl = NeighborList::default();
         nl.rebuild(&x, &r, &t, &plan(), skin, None, &open(), None);
         assert_eq!(nl.zones.len(), 5);
-        let work = |i: u32| SLOT_WORK * nl.start[i as usize] as u64 + i as u64;
-        let zone_work: Vec<u64> = nl
-            .zones
-            .windows(2)
-            .map(|z| work(z[1]) - work(z[0]))
+        let work = nl.work(n);
+        let zone_work: Vec<u64> = (nl.zones.windows(2))
+            .map(|z| work[z[1] as usize] - work[z[0] as usize])
             .collect();
         let (lo, hi) = (
             zone_work.iter().min().unwrap(),
@@ -768,6 +785,17 @@ mod tests {
         let first = nl.zones[1] - nl.zones[0];
         let last = nl.zones[4] - nl.zones[3];
         assert!(2 * first < last, "zones {:?}", nl.zones);
+        // Touching slots weigh more: where the dense half's pairs all touch (hold
+        // history), its zones hold fewer particles still.
+        let slots_only = nl.zones.clone();
+        let half = nl.start[n / 2] as usize;
+        nl.hist[..half].fill(Vec3::new(1e-6, 0.0, 0.0));
+        nl.split_zones(n, 4, &nl.work(n));
+        assert!(
+            nl.zones[1] < slots_only[1] && nl.zones[2] < slots_only[2],
+            "{:?}",
+            nl.zones
+        );
     }
 
     #[test]
