@@ -383,7 +383,7 @@ impl NeighborList {
     /// index the slots that cross them.
     fn zone(&mut self, n: usize) {
         let nz = zone_count(n);
-        let work = if nz > 1 { self.work(n) } else { vec![0, 1] };
+        let work = self.work(n);
         self.split_zones(n, nz, &work);
         if nz > 2 && self.cross0[n] as f64 > CROSS_SHARE * self.pj.len() as f64 {
             self.split_zones(n, 2, &work);
