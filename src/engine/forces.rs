@@ -411,12 +411,19 @@ fn batches<'b>(c: &Pass, kept: &'b mut Vec<Batch>, n: usize) -> &'b mut [Batch] 
     kept
 }
 
-/// Add the j-side force and torque of a particle's cross entries (at least one), summed in
-/// entry order, to its sums. The finish skips the particles without any, most of them.
+/// The cross buffer and the entries aimed at each particle, `cin[cin0[i]..cin0[i + 1]]`.
+type Cross<'a> = (&'a [SlotForce], &'a [u32], &'a [u32]);
+
+/// Add the j-side force and torque of particle i's cross entries, summed in entry order, to
+/// its sums. Most particles have none: those are skipped before the entries are sliced.
 #[inline(always)]
-fn add_cross(cross: &[SlotForce], entries: &[u32], (f, t): (&mut Vec3, &mut Vec3)) {
+fn add_cross((cross, cin0, cin): Cross, i: usize, (f, t): (&mut Vec3, &mut Vec3)) {
+    let (e0, e1) = (cin0[i] as usize, cin0[i + 1] as usize);
+    if e0 == e1 {
+        return;
+    }
     let (mut fs, mut ts) = (Vec3::zeros(), Vec3::zeros());
-    for &e in entries {
+    for &e in &cin[e0..e1] {
         let o = &cross[e as usize];
         fs -= o.f;
         ts += o.t;
@@ -622,7 +629,7 @@ const FACETS: u32 = 1 << 31;
 fn finish_range<const T: bool, const R: bool>(
     c: &Pass,
     k: &Consts,
-    cross: Option<(&[SlotForce], &[u32], &[u32])>,
+    cross: Option<Cross>,
     range: std::ops::Range<usize>,
     o: &mut Rows,
     s: &mut Finish,
@@ -646,12 +653,9 @@ fn finish_range<const T: bool, const R: bool>(
                 && !o.touch[r..r + 4].contains(&true)
                 && s.near.none_of_four(c, k, i)
             {
-                if let Some((buf, cin0, cin)) = cross {
+                if let Some(cross) = cross {
                     for q in 0..4 {
-                        let (e0, e1) = (cin0[i + q] as usize, cin0[i + q + 1] as usize);
-                        if e0 != e1 {
-                            add_cross(buf, &cin[e0..e1], (&mut o.f[r + q], &mut o.t[r + q]));
-                        }
+                        add_cross(cross, i + q, (&mut o.f[r + q], &mut o.t[r + q]));
                     }
                 }
                 let body = (
@@ -664,17 +668,13 @@ fn finish_range<const T: bool, const R: bool>(
                     integrate::Masses::of(cl.one, (k.mass, k.inv_mass, k.inv_inertia), i..i + 4);
                 let bad = integrate::close_four(body, masses, cl.gravity, cl.dt, cl.kick);
                 if bad != 0 {
-                    let b = i + bad.trailing_zeros() as usize;
-                    s.bad = Some(s.bad.map_or(b, |x| x.min(b)));
+                    flag(&mut s.bad, i + bad.trailing_zeros() as usize);
                 }
                 i += 4;
                 continue;
             }
-            if let Some((buf, cin0, cin)) = cross {
-                let (e0, e1) = (cin0[i] as usize, cin0[i + 1] as usize);
-                if e0 != e1 {
-                    add_cross(buf, &cin[e0..e1], (&mut o.f[r], &mut o.t[r]));
-                }
+            if let Some(cross) = cross {
+                add_cross(cross, i, (&mut o.f[r], &mut o.t[r]));
             }
             let facets = o.touch[r] || s.near.of(c, k, i);
             if facets || c.has_mesh {
@@ -745,8 +745,14 @@ fn close(
     let (inv_i, m, inv_m) = masses(cl.one, k, i);
     *f += m * cl.gravity;
     if cl.kick && integrate::kick((v, w), (f, t), (inv_m, inv_i), cl.dt) {
-        *bad = Some(bad.map_or(i, |b| b.min(i)));
+        flag(bad, i);
     }
+}
+
+/// `bad` becomes i if lower: the first particle left not finite or too fast.
+#[inline(always)]
+fn flag(bad: &mut Option<usize>, i: usize) {
+    *bad = Some(bad.map_or(i, |b| b.min(i)));
 }
 
 /// Add the wall terms of particle i (velocities `v`, `w`) to its sums `f`, `t`: its
