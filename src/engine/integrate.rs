@@ -63,7 +63,7 @@ type Moving<'a> = (
     &'a mut [Vec3],
     &'a mut [Vec3],
 );
-/// Forces, torques, inverse masses and inertias of the same chunk.
+/// Forces, torques and masses of the same chunk.
 type Pushes<'a> = (&'a [Vec3], &'a [Vec3], Masses<'a>);
 
 /// Masses, inverse masses and inverse inertias: per particle, or one for all (one sphere
@@ -105,6 +105,7 @@ impl<'a> Masses<'a> {
     }
 
     /// From particle `k` on.
+    #[inline(always)]
     fn from(self, k: usize) -> Self {
         match self {
             Masses::Each(m, im, ii) => Masses::Each(&m[k..], &im[k..], &ii[k..]),
@@ -161,44 +162,14 @@ fn drift_plain(
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use super::*;
+    use crate::engine::lanes::avx2::{Four, load4, spread, store4};
     use std::arch::x86_64::*;
-
-    /// Four consecutive particles' `Vec3`s in three registers.
-    type Four = [__m256d; 3];
-
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn load4(a: &[Vec3]) -> Four {
-        let p = a[..4].as_ptr() as *const Real;
-        // SAFETY: the 12 contiguous doubles of four `Vec3`s (three `f64`s each, no padding).
-        unsafe { [0, 4, 8].map(|o| _mm256_loadu_pd(p.add(o))) }
-    }
-
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn store4(a: &mut [Vec3], r: Four) {
-        let p = a[..4].as_mut_ptr() as *mut Real;
-        // SAFETY: as in `load4`.
-        unsafe { (0..3).for_each(|k| _mm256_storeu_pd(p.add(4 * k), r[k])) }
-    }
 
     /// `a + b * c`, register by register.
     #[target_feature(enable = "avx2")]
     #[inline]
     fn add_mul(a: Four, b: Four, c: Four) -> Four {
         std::array::from_fn(|k| _mm256_add_pd(a[k], _mm256_mul_pd(b[k], c[k])))
-    }
-
-    /// Four per-particle factors over their particles' components: [c0 c0 c0 c1]
-    /// [c1 c1 c2 c2] [c2 c3 c3 c3].
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn spread(c: __m256d) -> Four {
-        [
-            _mm256_permute4x64_pd::<0x40>(c),
-            _mm256_permute4x64_pd::<0xA5>(c),
-            _mm256_permute4x64_pd::<0xFE>(c),
-        ]
     }
 
     /// The first four particles' m, 1/m and 1/I over their components, each times its

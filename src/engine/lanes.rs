@@ -382,8 +382,9 @@ fn motion_plain(b: &mut Batch, q0: usize, (v, w): (&[Vec3], &[Vec3]), hist: &[Ve
     }
 }
 
-/// AVX2 pieces of the pass: vectors are read from and written to memory four lanes at a
-/// time, a `Vec3` as the first three lanes of a masked load.
+/// AVX2 pieces of the pass and the integration: vectors are read from and written to memory
+/// four lanes at a time, a `Vec3` as the first three lanes of a masked load, or four
+/// consecutive `Vec3`s as three whole registers.
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod avx2 {
     use super::{Batch, CAP, Col3};
@@ -396,6 +397,37 @@ pub(crate) mod avx2 {
     pub fn load3(a: &Vec3) -> __m256d {
         // SAFETY: the three doubles of `a`; the masked fourth lane is not accessed.
         unsafe { _mm256_maskload_pd(a.as_ptr(), _mm256_setr_epi64x(-1, -1, -1, 0)) }
+    }
+
+    /// Four consecutive particles' `Vec3`s in three registers.
+    pub type Four = [__m256d; 3];
+
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub fn load4(a: &[Vec3]) -> Four {
+        let p = a[..4].as_ptr() as *const Real;
+        // SAFETY: the 12 contiguous doubles of four `Vec3`s (three `f64`s each, no padding).
+        unsafe { [0, 4, 8].map(|o| _mm256_loadu_pd(p.add(o))) }
+    }
+
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub fn store4(a: &mut [Vec3], r: Four) {
+        let p = a[..4].as_mut_ptr() as *mut Real;
+        // SAFETY: as in `load4`.
+        unsafe { (0..3).for_each(|k| _mm256_storeu_pd(p.add(4 * k), r[k])) }
+    }
+
+    /// Four per-particle values (factors, masks) over the particles' components in
+    /// [`Four`]'s layout: [c0 c0 c0 c1] [c1 c1 c2 c2] [c2 c3 c3 c3].
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub fn spread(c: __m256d) -> Four {
+        [
+            _mm256_permute4x64_pd::<0x40>(c),
+            _mm256_permute4x64_pd::<0xA5>(c),
+            _mm256_permute4x64_pd::<0xFE>(c),
+        ]
     }
 
     /// Four (x, y, z, _) rows as three columns: x0..x3, y0..y3, z0..z3.

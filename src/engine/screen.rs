@@ -109,7 +109,7 @@ fn touch_mask(dist2: Real, rs2: Real) -> u64 {
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use super::*;
-    use crate::engine::lanes::avx2::{columns, load3};
+    use crate::engine::lanes::avx2::{columns, load3, load4, spread, store4};
     use crate::engine::periodic::ROUND;
     use std::arch::x86_64::*;
 
@@ -234,20 +234,9 @@ mod avx2 {
             if T {
                 // The four slots' histories are twelve doubles: each lane's mask spread
                 // over its three.
-                let h: &mut [Vec3] = &mut hist[g - h0..g - h0 + 4];
-                let hp = h.as_mut_ptr().cast::<Real>();
-                let masks = [
-                    _mm256_permute4x64_pd::<0b01_00_00_00>(touch),
-                    _mm256_permute4x64_pd::<0b10_10_01_01>(touch),
-                    _mm256_permute4x64_pd::<0b11_11_11_10>(touch),
-                ];
-                for (k, mask) in masks.into_iter().enumerate() {
-                    // SAFETY: doubles 4k..4k + 4 of the twelve in `h`.
-                    unsafe {
-                        let v = _mm256_loadu_pd(hp.add(4 * k));
-                        _mm256_storeu_pd(hp.add(4 * k), _mm256_and_pd(v, mask));
-                    }
-                }
+                let h = &mut hist[g - h0..g - h0 + 4];
+                let (kept, masks) = (load4(h), spread(touch));
+                store4(h, std::array::from_fn(|k| _mm256_and_pd(kept[k], masks[k])));
             }
             g += 4;
         }
