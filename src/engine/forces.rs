@@ -261,10 +261,7 @@ impl Cursor {
                     lanes::set(&mut b.inv_i, q, k.inv_inertia[i] + k.inv_inertia[j]);
                 }
                 if b.uniform.is_none() {
-                    // Lists hold only pairs with a law; a pair without one would get zero
-                    // constants, so no force.
-                    let p = c.plan.pair(k.template[i], k.template[j]);
-                    b.set_pair(q, &p.copied().unwrap_or_default());
+                    b.set_pair(q, k.template[i], k.template[j]);
                 }
             }
         }
@@ -404,7 +401,8 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
 /// left from a previous pass are overwritten before they are read).
 fn batches<'b>(c: &Pass, kept: &'b mut Vec<Batch>, n: usize) -> &'b mut [Batch] {
     while kept.len() < n {
-        kept.push(Batch::new(c.plan.uniform_pair).sized(c.plan.uniform_sphere));
+        let (one, plan) = (c.plan.uniform_sphere, c.plan);
+        kept.push((Batch::new(plan.uniform_pair).sized(one)).laws(&plan.pair, plan.n_types));
     }
     let kept = &mut kept[..n];
     kept.iter_mut().for_each(|b| b.n = 0);

@@ -237,6 +237,9 @@ pub struct Batch {
     /// The pair's parameters: `uniform` for every lane when all pairs share them, else
     /// per lane in the columns.
     pub uniform: Option<PairParams>,
+    /// Without `uniform`: each template pair's lane constants (see [`Batch::laws`]).
+    laws: Vec<LaneLaw>,
+    n_types: usize,
     pub kn: Col,
     pub gamma_n: Col,
     pub kt: Col,
@@ -290,16 +293,60 @@ pub fn flags_of(p: &PairParams) -> u64 {
     .fold(0, |f, &(on, bit)| if on { f | bit } else { f })
 }
 
+/// A pair's constants as a lane takes them, with their flag bits worked out.
+#[derive(Clone, Copy, Default)]
+pub struct LaneLaw {
+    kn: Real,
+    gamma_n: Real,
+    kt: Real,
+    mu: Real,
+    muroll: Real,
+    flags: u64,
+}
+
+impl LaneLaw {
+    pub fn of(p: &PairParams) -> LaneLaw {
+        LaneLaw {
+            kn: p.kn,
+            gamma_n: p.gamma_n,
+            kt: p.kt,
+            mu: p.mu,
+            muroll: p.muroll,
+            flags: flags_of(p),
+        }
+    }
+}
+
 impl Batch {
     /// Lane `q`'s pair constants (batches without `uniform` ones).
     #[inline(always)]
-    pub fn set_pair(&mut self, q: usize, p: &PairParams) {
+    pub fn set_law(&mut self, q: usize, p: &LaneLaw) {
         set(&mut self.kn, q, p.kn);
         set(&mut self.gamma_n, q, p.gamma_n);
         set(&mut self.kt, q, p.kt);
         set(&mut self.mu, q, p.mu);
         set(&mut self.muroll, q, p.muroll);
-        self.flags[q] = flags_of(p);
+        self.flags[q] = p.flags;
+    }
+
+    /// Lane `q`'s pair constants from its templates' entry in [`Batch::laws`].
+    #[inline(always)]
+    pub fn set_pair(&mut self, q: usize, ti: u16, tj: u16) {
+        let p = self.laws[ti as usize * self.n_types + tj as usize];
+        self.set_law(q, &p);
+    }
+
+    /// Without `uniform` constants, the lane constants of every template pair
+    /// (`pair[ti * n_types + tj]`, as the plan's; zeros where a pair has no law: lists hold
+    /// only pairs with one, and zero constants give no force).
+    pub fn laws(mut self, pair: &[Option<PairParams>], n_types: usize) -> Batch {
+        if self.uniform.is_none() {
+            self.laws = (pair.iter())
+                .map(|p| p.as_ref().map(LaneLaw::of).unwrap_or_default())
+                .collect();
+            self.n_types = n_types;
+        }
+        self
     }
 
     /// With one sphere size for all particles, its columns filled once.
@@ -330,6 +377,8 @@ impl Batch {
             sized: false,
             hist: [z; 3],
             uniform,
+            laws: Vec::new(),
+            n_types: 0,
             kn: z,
             gamma_n: z,
             kt: z,
@@ -784,7 +833,7 @@ mod tests {
             set(&mut b.ri, q, x.ri);
             set(&mut b.rj, q, x.rj);
             set(&mut b.inv_i, q, x.inv_i);
-            b.set_pair(q, &x.p);
+            b.set_law(q, &LaneLaw::of(&x.p));
         }
         b.n = pairs.len();
         if plain {
