@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Side-by-side throughput: demdeck and LIGGGHTS on the same scenes, in one run.
 
-    python3 benches/vs_liggghts.py [--scenes bed2k,bed20k,mix,drum,plate,clumps] [--reps 2]
+    python3 benches/vs_liggghts.py [--scenes bed2k,bed20k,mix,box,drum,plate,clumps] [--reps 2]
                                    [--threads 1,2] [--features] [--keep DIR]
 
 Scenes:
@@ -9,6 +9,8 @@ Scenes:
                           LIGGGHTS side is the hand-written benches/liggghts/in.settle + in.bench
                           behind the issue's reference figures, identical physics)
   mix                     settled bed of 5/7/10 mm POM (decks/bench/mix.deck and its export)
+  box                     4/5/6 mm POM settled in a closed box with side walls, nothing periodic
+                          (decks/bench/box.deck and its export)
   drum, plate             the shipped decks/drum.deck and decks/vibrating_plate.deck and their
                           exports (LIGGGHTS runs their moving walls as meshes), whole runs timed
   clumps                  demdeck only: settled bed of 10-sphere gravel clumps (decks/bench/clumps.deck)
@@ -55,6 +57,7 @@ DECKS = {
     "drum": ("decks/drum.deck", "all"),
     "plate": ("decks/vibrating_plate.deck", "all"),
     "clumps": ("decks/bench/clumps.deck", "blocks"),
+    "box": ("decks/bench/box.deck", "blocks"),
 }
 DEMDECK_ONLY = {"clumps"}
 LOOP = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
