@@ -295,7 +295,7 @@ pub fn flags_of(p: &PairParams) -> u64 {
 
 /// A pair's constants as a lane takes them, with their flag bits worked out.
 #[derive(Clone, Copy, Default)]
-pub struct LaneLaw {
+struct LaneLaw {
     kn: Real,
     gamma_n: Real,
     kt: Real,
@@ -305,7 +305,7 @@ pub struct LaneLaw {
 }
 
 impl LaneLaw {
-    pub fn of(p: &PairParams) -> LaneLaw {
+    fn of(p: &PairParams) -> LaneLaw {
         LaneLaw {
             kn: p.kn,
             gamma_n: p.gamma_n,
@@ -320,7 +320,7 @@ impl LaneLaw {
 impl Batch {
     /// Lane `q`'s pair constants (batches without `uniform` ones).
     #[inline(always)]
-    pub fn set_law(&mut self, q: usize, p: &LaneLaw) {
+    fn set_law(&mut self, q: usize, p: &LaneLaw) {
         set(&mut self.kn, q, p.kn);
         set(&mut self.gamma_n, q, p.gamma_n);
         set(&mut self.kt, q, p.kt);
@@ -969,5 +969,39 @@ mod tests {
             h.norm() < (q.hist + q.dv * 3e-6).norm() * 0.999
         });
         assert!(sliding.count() > 0);
+    }
+
+    /// A lane takes the constants and flags of its templates' entry, `ti * n_types + tj` as
+    /// the plan's table (here not symmetric, so that swapped templates would fail), and
+    /// zeros for a pair without a law.
+    #[test]
+    fn a_lane_takes_its_template_pairs_constants() {
+        let law = |k: Real, rolling_cap| PairParams {
+            kn: k,
+            gamma_n: 2.0 * k,
+            kt: 3.0 * k,
+            mu: 4.0 * k,
+            muroll: 5.0 * k,
+            rolling_cap,
+            ..PairParams::default()
+        };
+        let table = [
+            Some(law(1.0, false)),
+            Some(law(10.0, true)),
+            None,
+            Some(law(100.0, false)),
+        ];
+        let mut b = Batch::new(None).laws(&table, 2);
+        for (q, (ti, tj)) in [(0, 1), (1, 0), (1, 1), (0, 0)].into_iter().enumerate() {
+            b.set_pair(q, ti, tj);
+        }
+        let got = |q| {
+            let c = [&b.kn, &b.gamma_n, &b.kt, &b.mu, &b.muroll].map(|c| get(c, q));
+            (c, b.flags[q])
+        };
+        assert_eq!(got(0), ([10.0, 20.0, 30.0, 40.0, 50.0], ROLLING_CAP));
+        assert_eq!(got(1), ([0.0; 5], 0));
+        assert_eq!(got(2), ([100.0, 200.0, 300.0, 400.0, 500.0], 0));
+        assert_eq!(got(3), ([1.0, 2.0, 3.0, 4.0, 5.0], 0));
     }
 }
