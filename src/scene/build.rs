@@ -782,7 +782,7 @@ pub fn plan_of(scene: &Scene) -> Plan {
     notes.push(match uniform_pair {
         Some(_) => "pair constants: one set for every template pair (broadcast in the pair kernel)"
             .to_string(),
-        None => "pair constants: per template pair (loaded per contact)".to_string(),
+        None => "pair constants: per template pair (from a table, per contact)".to_string(),
     });
     let clumps = scene.has_clumps();
     notes.push(if clumps {
