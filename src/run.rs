@@ -253,6 +253,8 @@ impl<'a> Driver<'a> {
                         "the checkpoint's dumps and measures do not match the deck",
                     )));
                 }
+                // Before the restore, which takes back whether the forces are valid.
+                eng.set_gravity(scene.gravity_at(ck.at.stage));
                 eng.restore(ck.engine).map_err(|why| {
                     RunError::Restart(Diagnostic::error(format!(
                         "the checkpoint does not fit the deck: {why}"
@@ -281,7 +283,7 @@ impl<'a> Driver<'a> {
             .map(|s| match s {
                 Stage::Run { duration, .. } => *duration,
                 Stage::RunUntilRest { max, .. } => *max,
-                Stage::Insert(_) | Stage::RemoveWall(_) => 0.0,
+                Stage::Insert(_) | Stage::RemoveWall(_) | Stage::Gravity(_) => 0.0,
             })
             .sum();
         let bar = (opts.progress == Progress::Bar).then(|| {
@@ -337,6 +339,10 @@ impl<'a> Driver<'a> {
                 Stage::RemoveWall(w) => {
                     self.eng.remove_wall(*w);
                     ("remove_wall", None, None)
+                }
+                Stage::Gravity(g) => {
+                    self.eng.set_gravity(*g);
+                    ("gravity", None, None)
                 }
                 Stage::Run { duration, .. } => {
                     self.integrate(start + duration, None)?;

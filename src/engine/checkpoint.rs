@@ -51,6 +51,7 @@ impl Engine<'_> {
             planes: _,
             any_moving: _,
             per: _,
+            gravity: _,
             removal: _,
             n_facets: _,
             nl,

@@ -66,6 +66,9 @@ pub struct Engine<'a> {
     /// Some wall has motion laws (otherwise no pose is evaluated at all).
     any_moving: bool,
     per: Periodic,
+    /// Gravity now: the deck's, until a `gravity` stage changes it (not saved: the run
+    /// driver sets it from the stages done, `Scene::gravity_at`).
+    gravity: Vec3,
     /// Particles outside this box are removed: the domain, unbounded along periodic axes.
     removal: Aabb,
     /// Wall-history slots per particle (all facets of all walls; at least 1).
@@ -133,6 +136,7 @@ impl<'a> Engine<'a> {
             } else {
                 Bodies::default()
             },
+            gravity: scene.gravity,
             scene,
             plan,
             any_moving: walls.iter().any(|w| w.moving),
@@ -248,6 +252,18 @@ impl<'a> Engine<'a> {
         id
     }
 
+    /// Gravity from now on, m/s2. The forces are evaluated again before the next step (as
+    /// LIGGGHTS's setup at a `run`), so that its first half kick has the new gravity.
+    pub fn set_gravity(&mut self, g: Vec3) {
+        self.gravity = g;
+        self.forces_valid = false;
+    }
+
+    /// Gravity now, m/s2.
+    pub fn gravity(&self) -> Vec3 {
+        self.gravity
+    }
+
     pub fn time(&self) -> Real {
         self.steps as Real * self.plan.dt
     }
@@ -276,7 +292,7 @@ impl<'a> Engine<'a> {
     /// 1/2 k_n delta^2 of the current contacts, J.
     pub fn potential_energy(&self) -> Real {
         let s = &self.state;
-        let g = self.scene.gravity;
+        let g = self.gravity;
         let mut e: Real = if self.plan.clumps {
             self.bodies.gravity_energy(g)
         } else {

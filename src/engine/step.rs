@@ -229,7 +229,7 @@ impl Engine<'_> {
             walls: &self.walls,
             facets: &self.facets,
             planes: &self.planes,
-            gravity: self.scene.gravity,
+            gravity: self.gravity,
             n_facets: self.n_facets,
             mesh_slots: self.mesh_slots,
             has_mesh: self.has_mesh,
@@ -259,7 +259,7 @@ impl Engine<'_> {
         self.counters.forces += t.elapsed();
         if self.plan.clumps {
             let t = Instant::now();
-            self.bodies.reduce(&self.state, self.scene.gravity);
+            self.bodies.reduce(&self.state, self.gravity);
             self.counters.integrate += t.elapsed();
         }
         let (pw, ww) = (o.pairs, o.walls);

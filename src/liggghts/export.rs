@@ -195,7 +195,7 @@ fn initial_particles(
                 out.extend(placed.into_iter().map(|(t, x)| (t, x, ins.velocity)));
             }
             Stage::Run { .. } | Stage::RunUntilRest { .. } => after_run = true,
-            Stage::RemoveWall(_) => {}
+            Stage::RemoveWall(_) | Stage::Gravity(_) => {}
         }
     }
     Ok(out)
@@ -644,18 +644,7 @@ fn wall_section(
                 .into(),
         );
     }
-    let g = scene.gravity;
-    if g.norm() > 0.0 {
-        let u = g / g.norm();
-        let _ = writeln!(
-            s,
-            "fix gravity all gravity {:e} vector {:e} {:e} {:e}",
-            g.norm(),
-            u.x,
-            u.y,
-            u.z
-        );
-    }
+    gravity_fix(s, scene.gravity);
     let _ = writeln!(s, "fix integrate all nve/sphere\n");
     Ok(walls)
 }
@@ -830,9 +819,16 @@ fn run_section(
         let _ = writeln!(s, "run {n}");
         *steps += n;
     };
-    for stage in &scene.stages {
+    for (k, stage) in scene.stages.iter().enumerate() {
         let t_end = match *stage {
             Stage::Insert(_) => continue,
+            Stage::Gravity(g) => {
+                if scene.gravity_at(k).norm() > 0.0 {
+                    let _ = writeln!(s, "unfix gravity");
+                }
+                gravity_fix(s, g);
+                continue;
+            }
             Stage::RemoveWall(w) => {
                 for (k, m) in walls.moves.iter().enumerate() {
                     if m.wall == w && live[k] == Live::Moving {
@@ -900,9 +896,24 @@ fn stage_duration(stages: &[Stage]) -> Real {
         .map(|st| match *st {
             Stage::Run { duration, .. } => duration,
             Stage::RunUntilRest { max, .. } => max,
-            Stage::Insert(_) | Stage::RemoveWall(_) => 0.0,
+            Stage::Insert(_) | Stage::RemoveWall(_) | Stage::Gravity(_) => 0.0,
         })
         .sum()
+}
+
+/// `fix gravity` for `g` (none for zero gravity).
+fn gravity_fix(s: &mut String, g: Vec3) {
+    if g.norm() > 0.0 {
+        let u = g / g.norm();
+        let _ = writeln!(
+            s,
+            "fix gravity all gravity {:e} vector {:e} {:e} {:e}",
+            g.norm(),
+            u.x,
+            u.y,
+            u.z
+        );
+    }
 }
 
 /// When wall `w` is removed, if it is.

@@ -107,7 +107,7 @@ impl Probe {
     /// Called after every step (and once before the first): samples when due.
     pub fn observe(&mut self, eng: &Engine, scene: &Scene) {
         if self.kind == MeasureKind::Rebound {
-            self.watch_rebound(eng, scene.gravity);
+            self.watch_rebound(eng, eng.gravity());
             return;
         }
         if self.kind == MeasureKind::MaxOverlap {
@@ -170,7 +170,7 @@ impl Probe {
             r: &st.radius,
             mass: &st.mass,
         };
-        let up = -scene.gravity;
+        let up = -eng.gravity();
         let up = if up.norm() > 0.0 {
             up.normalize()
         } else {

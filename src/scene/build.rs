@@ -603,11 +603,7 @@ fn validate(scene: &Scene, check_pairs: bool) -> (Diagnostics, Diagnostics) {
             warnings.push(d);
         }
     }
-    if !scene
-        .stages
-        .iter()
-        .any(|s| matches!(s, Stage::Run { .. } | Stage::RunUntilRest { .. }))
-    {
+    if !scene.stages.iter().any(Stage::is_run) {
         warnings.push(Diagnostic::warning(
             "the deck has no `run` command: nothing will be simulated",
         ));

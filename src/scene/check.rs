@@ -335,6 +335,7 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
         let line = match st {
             Stage::Insert(i) => format!("insert {}", scene.inserts[*i].name),
             Stage::RemoveWall(w) => format!("remove wall {}", scene.walls[*w].name),
+            Stage::Gravity(g) => format!("gravity {} m/s2 from here on", v3(g)),
             Stage::Run { duration, .. } => {
                 format!("run {duration} s ({:.0} steps)", duration / scene.timestep)
             }

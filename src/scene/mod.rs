@@ -254,6 +254,8 @@ pub enum Stage {
     Insert(usize),
     /// Remove a wall (index into [`Scene::walls`]) from here on, e.g. a retaining plate.
     RemoveWall(usize),
+    /// Gravity from here on, m/s2 (`gravity` given after a run: a settled bed tilted).
+    Gravity(Vec3),
     /// Integrate for a fixed simulated time, s.
     Run { duration: Real, span: Span },
     /// Integrate until the kinetic energy stays below `kinetic` (J) for `hold` seconds, or
@@ -264,6 +266,13 @@ pub enum Stage {
         max: Real,
         span: Span,
     },
+}
+
+impl Stage {
+    /// Whether the stage integrates (a `run`).
+    pub fn is_run(&self) -> bool {
+        matches!(self, Stage::Run { .. } | Stage::RunUntilRest { .. })
+    }
 }
 
 /// `restart every DT [file NAME]`: a checkpoint to continue the run from.
@@ -322,6 +331,18 @@ impl Scene {
     /// Whether any template is a clump (then the engine runs rigid bodies).
     pub fn has_clumps(&self) -> bool {
         self.templates.values().any(|t| t.clump.is_some())
+    }
+
+    /// The gravity in effect at the start of stage `stage`: the last `gravity` stage before
+    /// it, else the deck's first.
+    pub fn gravity_at(&self, stage: usize) -> Vec3 {
+        (self.stages[..stage.min(self.stages.len())].iter())
+            .rev()
+            .find_map(|s| match s {
+                Stage::Gravity(g) => Some(*g),
+                _ => None,
+            })
+            .unwrap_or(self.gravity)
     }
 
     /// Largest contact sphere radius (a sphere template, or a clump's member sphere), m:

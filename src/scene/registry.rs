@@ -87,9 +87,9 @@ pub static COMMANDS: &[CommandSpec] = &[
     },
     CommandSpec {
         name: "gravity",
-        summary: "gravitational acceleration vector",
+        summary: "gravitational acceleration vector; given after a `run`, from there on (a bed tilted)",
         syntax: "gravity GX GY GZ",
-        example: "gravity 0 0 -9.81",
+        example: "gravity 0 0 -9.81\nrun 0.5 s\ngravity 4.905 0 -8.496",
         defaults: "gravity 0 0 -9.81 (m/s2)",
         build: build_gravity,
     },
@@ -277,8 +277,12 @@ fn build_gravity(b: &mut Builder, c: &Command) {
     let mut a = Args::new(c, &b.vars, &mut b.diags);
     let g = a.vec3(Dim::ACCELERATION, "gravity");
     a.finish();
-    if let Some(g) = g {
-        b.gravity = g;
+    // After a run it is a stage, as LIGGGHTS's `unfix` and `fix gravity` between runs.
+    let after_run = b.stages.iter().any(Stage::is_run);
+    match g {
+        Some(g) if after_run => b.stages.push(Stage::Gravity(g)),
+        Some(g) => b.gravity = g,
+        None => {}
     }
 }
 

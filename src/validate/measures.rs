@@ -407,9 +407,10 @@ fn with_particles<T>(scene: &Scene, f: &Frame, g: impl FnOnce(&Particles) -> T) 
     })
 }
 
-/// Up, as the measures of a run take it: against gravity.
+/// Up, as the measures of a run take it: against gravity (at the end of the run, where
+/// the frames measured are).
 fn up(scene: &Scene) -> Vec3 {
-    -scene.gravity
+    -scene.gravity_at(scene.stages.len())
 }
 
 /// The static angle of repose (8 sectors about the z axis on z = 0), as `measure repose`.
