@@ -1,13 +1,16 @@
 #!/usr/bin/env python3
 """Side-by-side throughput: demdeck and LIGGGHTS on the same scenes, in one run.
 
-    python3 benches/vs_liggghts.py [--scenes bed2k,bed20k,mix,box,drum,plate,clumps] [--reps 2]
+    python3 benches/vs_liggghts.py [--scenes bed2k,bed20k,flow20k,mix,box,drum,plate,clumps] [--reps 2]
                                    [--threads 1,2] [--features] [--keep DIR]
 
 Scenes:
   bed2k, bed20k, bed100k  settled beds of 5 mm POM, periodic x y (decks/bench/bed.deck; the
                           LIGGGHTS side is the hand-written benches/liggghts/in.settle + in.bench
                           behind the issue's reference figures, identical physics)
+  flow2k, flow20k         the 2,000 and 20,000 beds settled, then timed with gravity tilted by
+                          30 deg about y (a bed starting to flow; `--set TILT=30 deg` of the deck,
+                          `fix gravity ... vector sin 0 -cos` in LIGGGHTS)
   mix                     settled bed of 5/7/10 mm POM (decks/bench/mix.deck and its export)
   box                     4/5/6 mm POM settled in a closed box with side walls, nothing periodic
                           (decks/bench/box.deck and its export)
@@ -35,6 +38,7 @@ and `mpirun` on PATH (tools/setup.sh installs them).
 """
 import argparse
 import json
+import math
 import os
 import re
 import shutil
@@ -51,6 +55,8 @@ BEDS = {
     "bed20k": (20000, 0.19, 0.14, 0.4, 500),
     "bed100k": (100000, 0.42, 0.16, 0.4, 200),  # 0.14 holds only 99,558
 }
+# Flowing beds: a bed of BEDS settled, then timed with gravity tilted by this about y (deg).
+FLOWS = {"flow2k": ("bed2k", 30.0), "flow20k": ("bed20k", 30.0)}
 DECKS = {
     # name: (deck, timed stages: "blocks" = the last three run stages, "all" = every run)
     "mix": ("decks/bench/mix.deck", "blocks"),
@@ -129,8 +135,11 @@ def row(scene, t, lg, dd, steps, stages, dmem, lmem):
 
 
 def bed(scene, threads, reps, have_liggghts, sets=(), label=None, keep=None):
-    """With `keep`: the settled states stay in keep/scene and later invocations reuse them."""
-    n, box, hins, tset, nt = BEDS[scene]
+    """With `keep`: the settled states stay in keep/scene and later invocations reuse them.
+    A scene of FLOWS settles its bed in its own folder (demdeck's checkpoint belongs to the
+    deck with its tilt) and times it tilted."""
+    base, tilt = FLOWS.get(scene, (scene, 0.0))
+    n, box, hins, tset, nt = BEDS[base]
     if keep:
         work = os.path.join(os.path.abspath(keep), scene)
         os.makedirs(work, exist_ok=True)
@@ -143,12 +152,15 @@ def bed(scene, threads, reps, have_liggghts, sets=(), label=None, keep=None):
                             str(hins), "-var", "DTS", "5e-6", "-var", "NSET", str(round(tset / 5e-6)),
                             "-var", "TAG", scene]), work)
     sets = ["--set", f"N={n}", "--set", f"L={box}", "--set", f"HINS={hins}", "--set", f"TSET={tset}",
-            "--set", f"NT={nt}"] + list(sets)
+            "--set", f"NT={nt}"] + (["--set", f"TILT={tilt} deg"] if tilt else []) + list(sets)
+    a = math.radians(tilt)
+    gravity = ["-var", "GX", f"{math.sin(a):.17g}", "-var", "GZ", f"{-math.cos(a):.17g}"]
     for t in threads:
         lg, dd, lrss, drss, s = [], [], 0, 0, None
         for _ in range(reps):
             if have_liggghts:
-                out, rss = run(liggghts_cmd(t, ["-in", "in.bench", "-var", "TAG", scene, "-var", "NT", str(nt)]), work)
+                out, rss = run(liggghts_cmd(t, ["-in", "in.bench", "-var", "TAG", scene, "-var", "NT", str(nt)]
+                                            + gravity), work)
                 lg += loops(out, "blocks")
                 lrss = max(lrss, rss)
             rates, _, s, rss = demdeck("decks/bench/bed.deck", t, os.path.join(work, f"dd{t}"), sets, "blocks",
@@ -223,7 +235,7 @@ def main():
         deck_scene(label, threads, a.reps, have_liggghts, os.path.abspath(a.deck), a.timed, sets)
         return
     for scene in a.scenes.split(","):
-        if scene in BEDS:
+        if scene in BEDS or scene in FLOWS:
             bed(scene, threads, a.reps, have_liggghts, keep=a.keep)
         else:
             deck_scene(scene, threads, a.reps, have_liggghts)

@@ -252,11 +252,14 @@ impl<'a> Engine<'a> {
         id
     }
 
-    /// Gravity from now on, m/s2. The forces are evaluated again before the next step (as
-    /// LIGGGHTS's setup at a `run`), so that its first half kick has the new gravity.
+    /// Gravity from now on, m/s2. A new vector has the forces evaluated again before the
+    /// next step (as LIGGGHTS's setup at a `run`), so that its first half kick has it; the
+    /// same vector changes nothing.
     pub fn set_gravity(&mut self, g: Vec3) {
-        self.gravity = g;
-        self.forces_valid = false;
+        if g != self.gravity {
+            self.gravity = g;
+            self.forces_valid = false;
+        }
     }
 
     /// Gravity now, m/s2.
