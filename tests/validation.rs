@@ -43,6 +43,11 @@ fn rolling() {
     case("rolling");
 }
 
+#[test]
+fn incline() {
+    case("incline");
+}
+
 /// Three seeds (case.toml), so that an offset between the codes shows apart from one
 /// realization's chaos: about 2 min per seed on one core (LIGGGHTS ~70 s, demdeck ~50 s),
 /// two seeds at a time.

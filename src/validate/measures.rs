@@ -97,6 +97,12 @@ pub fn measure(name: &str, scene: &Scene, r: &Runs) -> Result<Measurement, Strin
             }));
             rolling(r)
         }
+        "incline" => {
+            curves.push(curve("velocity", "incline: v_x", "v_x [m/s]", r, |f| {
+                Some(f.v[0].x)
+            }));
+            incline(r)
+        }
         "bed" => bed(r),
         "slump" => {
             curves.push(curve(
@@ -318,21 +324,24 @@ fn headon(r: &Runs) -> Measures {
     ])
 }
 
+/// Least-squares slope of the sphere's v_x over the frames at `t0..=t1` s.
+fn slope_vx(fr: &[Frame], (t0, t1): (Real, Real)) -> Real {
+    let pts: Vec<(Real, Real)> = (fr.iter())
+        .filter(|f| f.time >= t0 && f.time <= t1)
+        .map(|f| (f.time, f.v[0].x))
+        .collect();
+    let n = pts.len() as Real;
+    let (st, sv) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+    let (mt, mv) = (st / n, sv / n);
+    let (num, den) = pts.iter().fold((0.0, 0.0), |a, p| {
+        (a.0 + (p.0 - mt) * (p.1 - mv), a.1 + (p.0 - mt).powi(2))
+    });
+    num / den
+}
+
 fn rolling(r: &Runs) -> Measures {
-    // Least-squares slope of v_x over the rolling phase (the slip phase ends near 35 ms).
-    let decel = |fr: &[Frame]| {
-        let pts: Vec<(Real, Real)> = (fr.iter())
-            .filter(|f| f.time >= 0.05 && f.time <= 0.25)
-            .map(|f| (f.time, f.v[0].x))
-            .collect();
-        let n = pts.len() as Real;
-        let (st, sv) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
-        let (mt, mv) = (st / n, sv / n);
-        let (num, den) = pts.iter().fold((0.0, 0.0), |a, p| {
-            (a.0 + (p.0 - mt) * (p.1 - mv), a.1 + (p.0 - mt).powi(2))
-        });
-        -num / den
-    };
+    // The rolling phase (the slip phase ends near 35 ms).
+    let decel = |fr: &[Frame]| -slope_vx(fr, (0.05, 0.25));
     let analytic = 5.0 / 7.0 * 7.22e-5 * 9.81 / 2.5e-3;
     let (dx, dv) = trajectory(r)?;
     Ok(vec![
@@ -340,6 +349,26 @@ fn rolling(r: &Runs) -> Measures {
             "deceleration",
             decel(&r.demdeck),
             decel(&r.liggghts),
+            Some(analytic),
+        ),
+        m("trajectory_position", dx, 0.0, None),
+        m("trajectory_velocity", dv, 0.0, None),
+    ])
+}
+
+/// Rolling without slip down the incline of the tilted gravity (10 deg from 20 ms on):
+/// the slope of v_x from 30 ms (the contact's tangential spring settles within a few ms of
+/// the tilt) to the end, against (5/7) g (sin - (mu_roll / R) cos).
+fn incline(r: &Runs) -> Measures {
+    let accel = |fr: &[Frame]| slope_vx(fr, (0.03, 0.12));
+    let a = (10.0 as Real).to_radians();
+    let analytic = 5.0 / 7.0 * 9.81 * (a.sin() - 7.22e-5 / 2.5e-3 * a.cos());
+    let (dx, dv) = trajectory(r)?;
+    Ok(vec![
+        m(
+            "acceleration",
+            accel(&r.demdeck),
+            accel(&r.liggghts),
             Some(analytic),
         ),
         m("trajectory_position", dx, 0.0, None),
