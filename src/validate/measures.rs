@@ -341,36 +341,35 @@ fn slope_vx(fr: &[Frame], (t0, t1): (Real, Real)) -> Real {
 
 fn rolling(r: &Runs) -> Measures {
     // The rolling phase (the slip phase ends near 35 ms).
-    let decel = |fr: &[Frame]| -slope_vx(fr, (0.05, 0.25));
     let analytic = 5.0 / 7.0 * 7.22e-5 * 9.81 / 2.5e-3;
-    let (dx, dv) = trajectory(r)?;
-    Ok(vec![
-        m(
-            "deceleration",
-            decel(&r.demdeck),
-            decel(&r.liggghts),
-            Some(analytic),
-        ),
-        m("trajectory_position", dx, 0.0, None),
-        m("trajectory_velocity", dv, 0.0, None),
-    ])
+    with_trajectory(
+        r,
+        "deceleration",
+        |fr| -slope_vx(fr, (0.05, 0.25)),
+        analytic,
+    )
 }
 
 /// Rolling without slip down the incline of the tilted gravity (10 deg from 20 ms on):
 /// the slope of v_x from 30 ms (the contact's tangential spring settles within a few ms of
 /// the tilt) to the end, against (5/7) g (sin - (mu_roll / R) cos).
 fn incline(r: &Runs) -> Measures {
-    let accel = |fr: &[Frame]| slope_vx(fr, (0.03, 0.12));
     let a = (10.0 as Real).to_radians();
     let analytic = 5.0 / 7.0 * 9.81 * (a.sin() - 7.22e-5 / 2.5e-3 * a.cos());
+    with_trajectory(r, "acceleration", |fr| slope_vx(fr, (0.03, 0.12)), analytic)
+}
+
+/// Quantity `name` (`of` both codes' frames, against its closed form), then the two codes'
+/// trajectory differences.
+fn with_trajectory(
+    r: &Runs,
+    name: &'static str,
+    of: impl Fn(&[Frame]) -> Real,
+    analytic: Real,
+) -> Measures {
     let (dx, dv) = trajectory(r)?;
     Ok(vec![
-        m(
-            "acceleration",
-            accel(&r.demdeck),
-            accel(&r.liggghts),
-            Some(analytic),
-        ),
+        m(name, of(&r.demdeck), of(&r.liggghts), Some(analytic)),
         m("trajectory_position", dx, 0.0, None),
         m("trajectory_velocity", dv, 0.0, None),
     ])
