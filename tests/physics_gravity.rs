@@ -32,8 +32,12 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn deck(dir: &Path) -> PathBuf {
+    write_deck(dir, DECK)
+}
+
+fn write_deck(dir: &Path, text: &str) -> PathBuf {
     let path = dir.join("gravity.deck");
-    std::fs::write(&path, DECK).unwrap();
+    std::fs::write(&path, text).unwrap();
     path
 }
 
@@ -61,26 +65,48 @@ fn run_deck(path: &Path, out: &Path, resume: Option<PathBuf>) -> Vec<(f64, f64)>
     f("time_s").into_iter().zip(f("series")).collect()
 }
 
-/// 1/2 m |v|^2 of the sphere at time t: v = g1 t up to 0.01 s, then + g2 (t - 0.01).
-fn closed_form(t: f64) -> f64 {
-    let m = 1430.0 * 4.0 / 3.0 * std::f64::consts::PI * 0.0025f64.powi(3);
+/// 1/2 m |v|^2 at time t of a free body of mass m: v = g1 t up to 0.01 s, then
+/// + g2 (t - 0.01).
+fn closed_form(m: f64, t: f64) -> f64 {
     let (t1, t2) = (t.min(0.01), (t - 0.01).max(0.0));
     let (vx, vz) = (5.0 * t2, -9.81 * t1);
     0.5 * m * (vx * vx + vz * vz)
 }
 
-#[test]
-fn a_gravity_change_after_a_run_applies_from_there_on_exactly() {
-    let dir = tmp("closed-form");
-    let samples = run_deck(&deck(&dir), &dir.join("out"), None);
+/// Runs `text` (the deck above, its template maybe changed) and compares every kinetic
+/// energy sample with the closed form for the template's mass.
+fn assert_free_flight(name: &str, text: &str) {
+    let dir = tmp(name);
+    let path = write_deck(&dir, text);
+    let scene = demdeck::scene::load(&path, &[]).1.ok().unwrap().scene;
+    let m = scene.templates["p5"].mass;
+    let samples = run_deck(&path, &dir.join("out"), None);
     assert_eq!(samples.len(), 10, "samples every 2.5 ms from 0 to 22.5 ms");
     for &(t, ke) in &samples[1..] {
-        let want = closed_form(t);
+        let want = closed_form(m, t);
         assert!(
             ((ke - want) / want).abs() < 1e-10,
             "t = {t} s: kinetic energy {ke:e} J, closed form {want:e} J"
         );
     }
+}
+
+#[test]
+fn a_gravity_change_after_a_run_applies_from_there_on_exactly() {
+    assert_free_flight("closed-form", DECK);
+}
+
+/// A rigid body sums its members' gravity (`Bodies::reduce`, which takes the weight's lever
+/// arm off: unequal spheres, whose volume-weighted centres are not the centre of mass): the
+/// same flight, without spin.
+#[test]
+fn a_clump_follows_the_change_too() {
+    let clump = DECK.replace(
+        "template p5 sphere diameter 5 mm material pom",
+        "template p5 clump spheres 0 0 0 2.5 mm  3 mm 0 0 1.6 mm material pom",
+    );
+    assert_ne!(clump, DECK);
+    assert_free_flight("clump", &clump);
 }
 
 #[test]
