@@ -147,11 +147,12 @@ def bed(scene, threads, reps, have_liggghts, sets=(), label=None, keep=None):
         work = tempfile.mkdtemp(prefix=f"demdeck-bench-{scene}-")
     for f in ("in.settle", "in.bench", "material.in"):
         shutil.copy(os.path.join(ROOT, "benches", "liggghts", f), work)
+    restart = os.path.join(work, f"bed_{scene}.restart")
     shared = os.path.join(os.path.dirname(work), base, f"bed_{base}.restart")
-    if have_liggghts and base != scene and keep and os.path.exists(shared):
+    if have_liggghts and base != scene and keep and not os.path.exists(restart) and os.path.exists(shared):
         # A flow's LIGGGHTS bed settles as its base bed's (same input): kept, it is reused.
-        shutil.copy(shared, os.path.join(work, f"bed_{scene}.restart"))
-    if have_liggghts and not os.path.exists(os.path.join(work, f"bed_{scene}.restart")):
+        shutil.copy(shared, restart)
+    if have_liggghts and not os.path.exists(restart):
         run(liggghts_cmd(1, ["-in", "in.settle", "-var", "N", str(n), "-var", "L", str(box), "-var", "HINS",
                             str(hins), "-var", "DTS", "5e-6", "-var", "NSET", str(round(tset / 5e-6)),
                             "-var", "TAG", scene]), work)

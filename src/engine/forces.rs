@@ -271,7 +271,7 @@ impl Cursor {
             b.slot[q] = (s - z.s0) as u32;
             b.dst[q] = if s < sp {
                 // The j-side terms are added after the law: their lines are asked for now
-                // (the 20,000 bed 4-5 % faster, the 2,000 bed 1-2 %).
+                // (the 20,000 bed 3.7-5 % faster, the 2,000 bed 1.7 %).
                 prefetch(z.f.as_ptr().wrapping_add(j - z.z0));
                 prefetch(z.t.as_ptr().wrapping_add(j - z.z0));
                 (j - z.z0) as u32

@@ -819,11 +819,11 @@ fn run_section(
         let _ = writeln!(s, "run {n}");
         *steps += n;
     };
-    for (k, stage) in scene.stages.iter().enumerate() {
+    for (at, stage) in scene.stages.iter().enumerate() {
         let t_end = match *stage {
             Stage::Insert(_) => continue,
             Stage::Gravity(g) => {
-                if scene.gravity_at(k).norm() > 0.0 {
+                if scene.gravity_at(at).norm() > 0.0 {
                     let _ = writeln!(s, "unfix gravity");
                 }
                 gravity_fix(s, g);
