@@ -136,8 +136,9 @@ def row(scene, t, lg, dd, steps, stages, dmem, lmem):
 
 def bed(scene, threads, reps, have_liggghts, sets=(), label=None, keep=None):
     """With `keep`: the settled states stay in keep/scene and later invocations reuse them.
-    A scene of FLOWS settles its bed in its own folder (demdeck's checkpoint belongs to the
-    deck with its tilt) and times it tilted."""
+    A scene of FLOWS times its base bed tilted: kept, it starts from the base bed's settled
+    states when they exist (demdeck's checkpoint is taken in the settling stage, before the
+    tilt, so it continues the tilted deck too)."""
     base, tilt = FLOWS.get(scene, (scene, 0.0))
     n, box, hins, tset, nt = BEDS[base]
     if keep:
@@ -152,6 +153,10 @@ def bed(scene, threads, reps, have_liggghts, sets=(), label=None, keep=None):
     if have_liggghts and base != scene and keep and not os.path.exists(restart) and os.path.exists(shared):
         # A flow's LIGGGHTS bed settles as its base bed's (same input): kept, it is reused.
         shutil.copy(shared, restart)
+    settled = os.path.join(work, "settled")
+    base_settled = os.path.join(os.path.dirname(work), base, "settled")
+    if base != scene and keep and not os.path.exists(settled) and os.path.exists(base_settled):
+        shutil.copytree(base_settled, settled)
     if have_liggghts and not os.path.exists(restart):
         run(liggghts_cmd(1, ["-in", "in.settle", "-var", "N", str(n), "-var", "L", str(box), "-var", "HINS",
                             str(hins), "-var", "DTS", "5e-6", "-var", "NSET", str(round(tset / 5e-6)),
@@ -169,7 +174,7 @@ def bed(scene, threads, reps, have_liggghts, sets=(), label=None, keep=None):
                 lg += loops(out, "blocks")
                 lrss = max(lrss, rss)
             rates, _, s, rss = demdeck("decks/bench/bed.deck", t, os.path.join(work, f"dd{t}"), sets, "blocks",
-                                       os.path.join(work, "settled"))
+                                       settled)
             dd += rates
             drss = max(drss, rss)
         row(label or f"{scene} ({n})", t, lg, dd, f"3 x {nt}", stages_of(s), drss * 1024 / n, lrss * 1024 / n)

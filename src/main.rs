@@ -49,8 +49,9 @@ enum Command {
         /// No progress output.
         #[arg(long)]
         quiet: bool,
-        /// Continue from a checkpoint written by the deck's `restart` (same deck, same --set,
-        /// same --out): the results are bit-identical to an uninterrupted run.
+        /// Continue from a checkpoint written by the deck's `restart` (same deck and --set up
+        /// to the checkpoint's stage, same --out): the results are bit-identical to an
+        /// uninterrupted run of this deck.
         #[arg(long, value_name = "FILE")]
         restart: Option<PathBuf>,
     },

@@ -4,7 +4,7 @@
 //! ```text
 //! magic     14 bytes  "demdeck-ckpt\r\n"
 //! version   u32 LE    FORMAT_VERSION
-//! deck      u64 LE    deck_hash() of the scene that wrote it
+//! deck      u64 LE    deck_hash() of the scene that wrote it, through the checkpoint's stage
 //! length    u64 LE    payload bytes
 //! checksum  u64 LE    FNV-1a of the payload
 //! payload   MessagePack (serde, structs as maps) of the run's state: run::Checkpoint
@@ -15,7 +15,7 @@
 //! summary.json wants) without breaking the decoding, as it would in postcard or bincode.
 
 use crate::deck::Diagnostic;
-use crate::scene::Scene;
+use crate::scene::{Scene, Stage};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 use std::io::{BufRead, Read, Seek, Write};
@@ -23,7 +23,7 @@ use std::path::Path;
 
 const MAGIC: &[u8; 14] = b"demdeck-ckpt\r\n";
 /// Bump when the payload's layout changes (a field added to a saved struct).
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 const HEADER: usize = MAGIC.len() + 4 + 8 + 8 + 8;
 
 /// 64-bit FNV-1a: a stable hash (std's `DefaultHasher` may change between Rust releases).
@@ -49,15 +49,38 @@ impl std::fmt::Write for Fnv {
     }
 }
 
-/// Identity of a scene: the deck text (includes, variables after `--set`, every resolved
-/// value) but not the path it was run by, so a deck may be restarted from another folder.
-pub fn deck_hash(scene: &Scene) -> u64 {
+/// Identity of a scene up to and including stage `stage`, which a checkpoint taken in that
+/// stage carries: everything the run so far depended on (materials, contact laws, templates,
+/// walls and motions, the insertions and stages so far, dumps, measures, checkpoints, time
+/// step, skin, seed), but not the stages after it, the insertions only they use, the
+/// variables (their values are in what uses them), the deck's path and text, or where in the
+/// text anything was written. So a run continues with a deck that differs only after the
+/// checkpoint's stage (as LIGGGHTS reads a restart file into another input script), and the
+/// continued run gives that deck's own numbers.
+pub fn deck_hash(scene: &Scene, stage: usize) -> u64 {
     let mut s = scene.clone();
+    s.stages.truncate(stage + 1);
+    let inserts = (s.stages.iter())
+        .filter_map(|st| match st {
+            Stage::Insert(i) => Some(i + 1),
+            _ => None,
+        })
+        .max()
+        .unwrap_or(0);
+    s.inserts.truncate(inserts);
+    s.variables.clear();
     s.deck_path.clear();
-    let mut h = Fnv::new();
-    // Debug prints every float in its shortest exact form and maps in deck order.
-    let _ = std::fmt::Write::write_fmt(&mut h, format_args!("{s:?}"));
-    h.0
+    s.deck_text.clear();
+    // Debug prints every float in its shortest exact form and maps in deck order; a span
+    // prints as `Span { file: FileId(0), start: 12, end: 40 }`, without inner braces.
+    let text = format!("{s:?}");
+    let mut pieces = text.split("Span {");
+    let first = Fnv::new().bytes(pieces.next().unwrap_or("").as_bytes());
+    pieces
+        .fold(first, |h, p| {
+            h.bytes(&p.as_bytes()[p.find('}').map_or(p.len(), |e| e + 1)..])
+        })
+        .0
 }
 
 /// Write `value` as the checkpoint of the scene with hash `deck` at `path`: to `path.tmp`,
@@ -109,12 +132,13 @@ impl<W: Write> Write for Hashing<W> {
     }
 }
 
-/// Read the checkpoint at `path` written by the scene with hash `deck`. Every way it can
-/// be wrong is an error that says what is wrong, never a panic.
+/// Read the checkpoint at `path` written by a scene with one of the hashes `decks`; returns
+/// it and the index of its hash. Every way it can be wrong is an error that says what is
+/// wrong, never a panic.
 ///
 /// The payload is read twice from the file, to check its checksum and then to decode it,
 /// rather than held whole in memory next to the state decoded from it.
-pub fn read<T: DeserializeOwned>(path: &Path, deck: u64) -> Result<T, Diagnostic> {
+pub fn read<T: DeserializeOwned>(path: &Path, decks: &[u64]) -> Result<(T, usize), Diagnostic> {
     let name = path.display();
     let io = |e: std::io::Error| Diagnostic::error(format!("cannot read checkpoint `{name}`: {e}"));
     let mut file = std::fs::File::open(path).map_err(io)?;
@@ -155,14 +179,14 @@ pub fn read<T: DeserializeOwned>(path: &Path, deck: u64) -> Result<T, Diagnostic
         ))
         .help("continue it with the demdeck that wrote it, or run the deck from the start"));
     }
-    if word(MAGIC.len() + 4, 8) != deck {
+    let Some(deck) = decks.iter().position(|&d| d == word(MAGIC.len() + 4, 8)) else {
         return Err(Diagnostic::error(format!(
             "checkpoint `{name}` was written by a different deck"
         ))
         .help(
-            "a run continues only with the deck text and `--set` values that wrote its checkpoint",
+            "a run continues with the deck and `--set` values that wrote its checkpoint; only the stages after the one it was taken in may differ",
         ));
-    }
+    };
     let len = word(MAGIC.len() + 12, 8);
     let payload = size.saturating_sub(HEADER as u64);
     if payload < len {
@@ -193,10 +217,11 @@ pub fn read<T: DeserializeOwned>(path: &Path, deck: u64) -> Result<T, Diagnostic
     file.seek(std::io::SeekFrom::Start(HEADER as u64))
         .map_err(io)?;
     // Intact bytes that do not decode come from a demdeck whose saved structs differ.
-    rmp_serde::from_read(std::io::BufReader::new(file)).map_err(|e| {
+    let value = rmp_serde::from_read(std::io::BufReader::new(file)).map_err(|e| {
         Diagnostic::error(format!("checkpoint `{name}` cannot be decoded: {e}"))
             .help("it was written by another build of demdeck (bump FORMAT_VERSION when a saved struct changes); continue it with that build, or run the deck from the start")
-    })
+    })?;
+    Ok((value, deck))
 }
 
 fn not_a_checkpoint(path: &Path) -> Diagnostic {
@@ -220,28 +245,29 @@ mod tests {
         let p = tmp("roundtrip");
         let v = vec![0.1_f64, -0.0, f64::MIN_POSITIVE / 3.0, f64::NAN, 1e300];
         write(&p, 7, &v).unwrap();
-        let back: Vec<f64> = read(&p, 7).unwrap();
+        let (back, at): (Vec<f64>, usize) = read(&p, &[3, 7, 9]).unwrap();
+        assert_eq!(at, 1, "the index of the hash it matched");
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&back), bits(&v));
-        let msg = |r: Result<Vec<f64>, Diagnostic>| r.err().unwrap().message;
-        assert!(msg(read(&p, 8)).contains("was written by a different deck"));
-        let wrong: Result<String, Diagnostic> = read(&p, 7);
+        let msg = |r: Result<(Vec<f64>, usize), Diagnostic>| r.err().unwrap().message;
+        assert!(msg(read(&p, &[8, 6])).contains("was written by a different deck"));
+        let wrong: Result<(String, usize), Diagnostic> = read(&p, &[7]);
         assert!(wrong.err().unwrap().message.contains("cannot be decoded"));
         let mut data = std::fs::read(&p).unwrap();
         let mut longer = data.clone();
         longer.extend_from_slice(b"xyz");
         std::fs::write(&p, &longer).unwrap();
-        assert!(msg(read(&p, 7)).ends_with("is corrupt: 3 bytes after its end"));
+        assert!(msg(read(&p, &[7])).ends_with("is corrupt: 3 bytes after its end"));
         let n = data.len();
         data[n - 1] ^= 1;
         std::fs::write(&p, &data).unwrap();
-        assert!(msg(read(&p, 7)).ends_with("is corrupt: checksum mismatch"));
+        assert!(msg(read(&p, &[7])).ends_with("is corrupt: checksum mismatch"));
         std::fs::write(&p, &data[..n - 3]).unwrap();
-        assert!(msg(read(&p, 7)).contains(&format!("is truncated: {} of {n} bytes", n - 3)));
+        assert!(msg(read(&p, &[7])).contains(&format!("is truncated: {} of {n} bytes", n - 3)));
         std::fs::write(&p, &data[..5]).unwrap();
-        assert!(msg(read(&p, 7)).contains("is truncated: 5 of"));
+        assert!(msg(read(&p, &[7])).contains("is truncated: 5 of"));
         std::fs::write(&p, b"hello world, not a checkpoint").unwrap();
-        assert!(msg(read(&p, 7)).ends_with("is not a demdeck checkpoint"));
+        assert!(msg(read(&p, &[7])).ends_with("is not a demdeck checkpoint"));
         let _ = std::fs::remove_file(&p);
     }
 }

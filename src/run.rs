@@ -37,7 +37,8 @@ pub struct RunOptions {
     /// checkpoint (if the deck has `restart`), a last frame of every dump and a summary
     /// marked `interrupted`.
     pub interrupt: Option<&'static AtomicBool>,
-    /// Continue from this checkpoint (written by the same deck into the same `out_dir`).
+    /// Continue from this checkpoint (written into the same `out_dir` by this deck, or one
+    /// that differs only after the checkpoint's stage).
     pub resume: Option<PathBuf>,
 }
 
@@ -117,6 +118,26 @@ pub fn probe_outputs(scene: &Scene, out_dir: &Path) -> Diagnostics {
     d
 }
 
+/// The checkpoint at `path`, if a stage of `scene` matches the deck that wrote it up to the
+/// stage it was taken in (`restart::deck_hash`).
+fn read_checkpoint(path: &Path, scene: &Scene) -> Result<Checkpoint, RunError> {
+    let hashes: Vec<u64> = (0..scene.stages.len())
+        .map(|k| crate::restart::deck_hash(scene, k))
+        .collect();
+    let (ck, stage) =
+        crate::restart::read::<Checkpoint>(path, &hashes).map_err(RunError::Restart)?;
+    // Equal hashes make these equal; checked so that a mismatch cannot panic.
+    if ck.at.stage != stage {
+        return Err(RunError::Restart(Diagnostic::error(format!(
+            "checkpoint `{}` was taken in stage {} but matches the deck through stage {}",
+            path.display(),
+            ck.at.stage + 1,
+            stage + 1
+        ))));
+    }
+    Ok(ck)
+}
+
 /// Run a validated scene to the end; writes dumps and `summary.json` into `opts.out_dir`.
 pub fn execute(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
     std::fs::create_dir_all(&opts.out_dir).map_err(|e| {
@@ -127,10 +148,7 @@ pub fn execute(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
     })?;
     // Read before any output is touched: a refused checkpoint leaves the dumps as they are.
     let resume = match &opts.resume {
-        Some(path) => Some(
-            crate::restart::read::<Checkpoint>(path, crate::restart::deck_hash(scene))
-                .map_err(RunError::Restart)?,
-        ),
+        Some(path) => Some(read_checkpoint(path, scene)?),
         None => None,
     };
     let probe = probe_outputs(scene, &opts.out_dir);
@@ -210,7 +228,6 @@ struct Driver<'a> {
 struct Checkpoints {
     path: PathBuf,
     next: Schedule,
-    deck_hash: u64,
 }
 
 impl<'a> Driver<'a> {
@@ -233,7 +250,6 @@ impl<'a> Driver<'a> {
         let mut restart = scene.restart.as_ref().map(|r| Checkpoints {
             path: opts.out_dir.join(&r.file),
             next: Schedule::new(r.every, r.every),
-            deck_hash: crate::restart::deck_hash(scene),
         });
         let mut dumps = Vec::new();
         let mut probes = Probe::builtins();
@@ -453,7 +469,8 @@ impl<'a> Driver<'a> {
             stages: self.stages.clone(),
             done_before: self.done_before,
         };
-        crate::restart::write(&r.path, r.deck_hash, &ck).map_err(|e| {
+        let deck = crate::restart::deck_hash(self.scene, self.at.stage);
+        crate::restart::write(&r.path, deck, &ck).map_err(|e| {
             RunError::Output(OutputError::Checkpoint {
                 path: r.path.clone(),
                 reason: e.to_string(),

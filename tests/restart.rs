@@ -1,7 +1,8 @@
 //! Restart: a run killed (SIGKILL) or interrupted (Ctrl-C) after a checkpoint and continued
 //! with `demdeck run DECK --restart FILE` ends with the uninterrupted run's dump files, byte
-//! for byte, and its summary.json measures; a checkpoint of another deck, of other `--set`
-//! values, or a damaged one is refused with exit code 2 before any output is touched.
+//! for byte, and its summary.json measures; a deck that differs only after the checkpoint's
+//! stage continues it to that deck's own numbers; a checkpoint of another deck, of other
+//! `--set` values, or a damaged one is refused with exit code 2 before any output is touched.
 
 use demdeck::engine::Engine;
 use demdeck::run::{self, Progress, RunOptions};
@@ -280,7 +281,7 @@ fn an_engine_restored_just_after_an_insertion_steps_bit_for_bit_as_the_original(
     let file = tmp("engine").join("engine.ckpt");
     demdeck::restart::write(&file, 1, &a.snapshot()).unwrap();
     let mut b = Engine::new(&scene, &plan);
-    b.restore(demdeck::restart::read(&file, 1).unwrap())
+    b.restore(demdeck::restart::read(&file, &[1]).unwrap().0)
         .unwrap();
     for _ in 0..3000 {
         a.step().unwrap();
@@ -356,7 +357,7 @@ fn a_checkpoint_of_another_deck_or_other_set_values_or_a_truncated_one_is_refuse
     let other = dir.join("other.deck");
     std::fs::write(&other, SPHERES.replace("seed 3", "seed 4")).unwrap();
     let wrong = format!(
-        "error: checkpoint `{}` was written by a different deck\n  help: a run continues only with the deck text and `--set` values that wrote its checkpoint",
+        "error: checkpoint `{}` was written by a different deck\n  help: a run continues with the deck and `--set` values that wrote its checkpoint; only the stages after the one it was taken in may differ",
         ckpt.display()
     );
     refused(&other, &restart_from(&ckpt), &wrong);
@@ -383,4 +384,75 @@ fn a_checkpoint_of_another_deck_or_other_set_values_or_a_truncated_one_is_refuse
         "the refused restart changed the dump"
     );
     assert!(!out.join("summary.json").exists());
+}
+
+/// Settles, then (the stages after the checkpoint, which the continuations change) runs on.
+const SETTLE: &str = r#"title "restart: a settled state continued"
+seed 9
+domain -0.02 0.02 -0.02 0.02 -0.01 0.06
+material pom   density 1430 kg/m3 youngs 2.84 GPa poisson 0.35
+material steel density 7850 kg/m3 youngs 208 GPa poisson 0.30
+contact pom pom   kn 1e5 N/m en 0.87 mu 0.24 muroll 3.83e-5 m
+contact pom steel kn 1e5 N/m en 0.80 mu 0.41 muroll 6.99e-5 m
+template p5 sphere diameter 5 mm material pom
+wall floor plane point 0 0 0 normal 0 0 1 material steel
+wall box cylinder axis z center 0 0 radius 18 mm extent 0 50 mm material steel
+variable TSET 0.03 s
+insert bed pack region cylinder axis z center 0 0 radius 16 mm extent 3 mm 40 mm template p5 count 80
+timestep auto
+dump bed hdf5 every 5 ms fields id position velocity
+measure ke kinetic every 2 ms
+restart every ${TSET} file ck.bin
+run ${TSET}
+run 0.01 s
+"#;
+
+#[test]
+fn a_deck_changed_only_after_the_checkpoints_stage_continues_to_its_own_numbers() {
+    let _one = one_at_a_time();
+    let dir = tmp("settle-continued");
+    // The checkpoint: taken at the end of the settling stage (its only one).
+    let settle = dir.join("settle.deck");
+    std::fs::write(&settle, SETTLE).unwrap();
+    let settled = dir.join("settled");
+    let (code, err) = run(&settle, &settled, &[]);
+    assert_eq!(code, Some(0), "{err}");
+    let ckpt = settled.join("ck.bin");
+    // Other stages after it: the bed tilted and run longer, a variable only they use, a
+    // comment line that moves every position in the text.
+    let tilt = dir.join("tilt.deck");
+    let later = SETTLE.replace(
+        "run 0.01 s\n",
+        "variable TILT 20 deg\ngravity ${9.81*sin(TILT)} 0 ${-9.81*cos(TILT)}\nrun 0.015 s\n",
+    );
+    std::fs::write(&tilt, format!("# tilted after settling\n{later}")).unwrap();
+    let fresh = dir.join("fresh");
+    let (code, err) = run(&tilt, &fresh, &["--set", "TILT=25 deg"]);
+    assert_eq!(code, Some(0), "{err}");
+    let continued = dir.join("continued");
+    std::fs::create_dir_all(&continued).unwrap();
+    std::fs::copy(settled.join("bed.h5"), continued.join("bed.h5")).unwrap();
+    let mut args = restart_from(&ckpt).to_vec();
+    args.extend(["--set", "TILT=25 deg"]);
+    let (code, err) = run(&tilt, &continued, &args);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.is_empty(), "{err}");
+    // The tilted deck's own run, dumps byte for byte (they hold the deck text) and measures.
+    assert_same_as(&continued, &fresh, "bed");
+    let (m, _) = results(&continued);
+    assert!(m != results(&settled).0, "the continuation changed nothing");
+
+    // A change in the checkpoint's stage or before it is refused: the settling time (a
+    // `--set` value it uses), or the friction.
+    let refused = |deck: &Path, set: &[&str]| {
+        let mut args = restart_from(&ckpt).to_vec();
+        args.extend(set);
+        let (code, err) = run(deck, &dir.join("refused"), &args);
+        assert_eq!(code, Some(2), "{err}");
+        assert!(err.contains("was written by a different deck"), "{err}");
+    };
+    refused(&tilt, &["--set", "TSET=0.02 s"]);
+    let friction = dir.join("friction.deck");
+    std::fs::write(&friction, later.replace("mu 0.24", "mu 0.3")).unwrap();
+    refused(&friction, &[]);
 }

@@ -194,7 +194,7 @@ pub static COMMANDS: &[CommandSpec] = &[
         summary: "write a checkpoint during the run; `demdeck run DECK --restart FILE` continues from it with bit-identical results",
         syntax: "restart every DT [file NAME]",
         example: "restart every 0.5 s\nrestart every 100 ms file settle.ckpt",
-        defaults: "file restart.ckpt in the output folder. A checkpoint is written every DT of simulated time during `run` stages (to NAME.tmp, then renamed: a killed run never leaves half a checkpoint; each replaces the last) and when the run is interrupted with Ctrl-C.\nThe restarted run needs the same deck text and `--set` values (else it is refused) and the same output folder: its dumps are rewritten with the frames written up to the checkpoint, then continued.",
+        defaults: "file restart.ckpt in the output folder. A checkpoint is written every DT of simulated time during `run` stages (to NAME.tmp, then renamed: a killed run never leaves half a checkpoint; each replaces the last) and when the run is interrupted with Ctrl-C.\nThe restarted run needs the same deck and `--set` values up to and including the stage the checkpoint was taken in (else it is refused; later stages may differ: the continued run then gives that deck's own numbers) and the same output folder: its dumps are rewritten with the frames written up to the checkpoint, then continued.",
         build: build_restart,
     },
     CommandSpec {
