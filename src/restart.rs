@@ -42,13 +42,6 @@ impl Fnv {
     }
 }
 
-impl std::fmt::Write for Fnv {
-    fn write_str(&mut self, s: &str) -> std::fmt::Result {
-        *self = self.bytes(s.as_bytes());
-        Ok(())
-    }
-}
-
 /// Identity of a scene up to and including stage `stage`, which a checkpoint taken in that
 /// stage carries: everything the run so far depended on (materials, contact laws, templates,
 /// walls and motions, the insertions and stages so far, dumps, measures, checkpoints, time
