@@ -150,13 +150,15 @@ def bed(scene, threads, reps, have_liggghts, sets=(), label=None, keep=None):
         shutil.copy(os.path.join(ROOT, "benches", "liggghts", f), work)
     restart = os.path.join(work, f"bed_{scene}.restart")
     shared = os.path.join(os.path.dirname(work), base, f"bed_{base}.restart")
-    if have_liggghts and base != scene and keep and not os.path.exists(restart) and os.path.exists(shared):
-        # A flow's LIGGGHTS bed settles as its base bed's (same input): kept, it is reused.
-        shutil.copy(shared, restart)
     settled = os.path.join(work, "settled")
     base_settled = os.path.join(os.path.dirname(work), base, "settled")
-    if base != scene and keep and not os.path.exists(settled) and os.path.exists(base_settled):
-        shutil.copytree(base_settled, settled)
+    if base != scene and keep:
+        # A flow's bed settles as its base bed's (the same inputs up to the tilt): kept, the
+        # base's settled states are reused.
+        if have_liggghts and not os.path.exists(restart) and os.path.exists(shared):
+            shutil.copy(shared, restart)
+        if not os.path.exists(settled) and os.path.exists(base_settled):
+            shutil.copytree(base_settled, settled)
     if have_liggghts and not os.path.exists(restart):
         run(liggghts_cmd(1, ["-in", "in.settle", "-var", "N", str(n), "-var", "L", str(box), "-var", "HINS",
                             str(hins), "-var", "DTS", "5e-6", "-var", "NSET", str(round(tset / 5e-6)),
