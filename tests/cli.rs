@@ -238,19 +238,21 @@ fn check_line(deck: &str, key: &str) -> Option<String> {
     line.map(|l| l.trim().to_string())
 }
 
-/// `check` names the plane test when the engine uses it: the plate's five planes and the
-/// beds' single floor, not the drum's cylinder.
+/// `check` names the lane wall test when the engine uses it: every deck whose walls are
+/// planes and cylinders (the plate's five planes, the beds' single floor, the settling
+/// deck's floor and cylinder, the drum's cylinder).
 #[test]
-fn check_names_the_plane_wall_test_only_for_planes() {
+fn check_names_the_lane_wall_test_for_planes_and_cylinders() {
     let note = |deck: &str| check_line(deck, "wall test:");
-    let planes = |n: &str| {
-        format!(
-            "wall test: particles four at a time against {n}; a particle away from all of them skips the wall loop"
-        )
+    let lanes = |n: &str| {
+        Some(format!(
+            "wall test: particles four at a time against {n} (planes, boxes, cylinders); a particle away from all of them skips the wall loop"
+        ))
     };
-    assert_eq!(note("decks/vibrating_plate.deck"), Some(planes("5 planes")));
-    assert_eq!(note("decks/bench/bed.deck"), Some(planes("1 plane")));
-    assert_eq!(note("decks/drum.deck"), None);
+    assert_eq!(note("decks/vibrating_plate.deck"), lanes("5 walls"));
+    assert_eq!(note("decks/bench/bed.deck"), lanes("1 wall"));
+    assert_eq!(note("decks/settle.deck"), lanes("2 walls"));
+    assert_eq!(note("decks/drum.deck"), lanes("1 wall"));
 }
 
 /// `check` names the neighbour build's visit: in cell order, the later cells four candidates

@@ -48,7 +48,7 @@ impl Engine<'_> {
             plan: _,
             walls,
             facets: _,
-            planes: _,
+            wall_lanes: _,
             any_moving: _,
             per: _,
             gravity: _,

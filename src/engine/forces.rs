@@ -23,7 +23,7 @@ use super::neighbor::NeighborList;
 use super::periodic::Periodic;
 use super::screen;
 use super::state::State;
-use super::walls::{self, FacetRef, MeshSlot, NEAR_BLOCK, PlaneLanes, Reach, WallGeom};
+use super::walls::{self, FacetRef, MeshSlot, NEAR_BLOCK, Reach, WallGeom, WallLanes};
 use crate::math::{Real, Vec3};
 use crate::scene::plan::{OneSize, Plan};
 use rayon::prelude::*;
@@ -91,8 +91,8 @@ pub struct Pass<'a> {
     pub walls: &'a [WallGeom],
     /// The live walls' facets in wall order ([`WallGeom::facets`]).
     pub facets: &'a [FacetRef],
-    /// The same facets when all are planes, for the blocks' wall test.
-    pub planes: &'a PlaneLanes,
+    /// The same facets when all are planes or cylinders, for the blocks' wall test.
+    pub wall_lanes: &'a WallLanes,
     pub gravity: Vec3,
     /// Wall-history slots per particle, mesh-history slots per particle.
     pub n_facets: usize,
@@ -572,7 +572,8 @@ impl Near {
         bits: 0,
     };
 
-    /// Whether particle i may be within reach of a plane (always when not all facets are).
+    /// Whether particle i may be within reach of a facet (always when the lanes are not in
+    /// use).
     #[inline(always)]
     fn of(&mut self, c: &Pass, k: &Consts, i: usize) -> bool {
         let b = i / NEAR_BLOCK;
@@ -583,7 +584,7 @@ impl Near {
                 Some(o) => Reach::One(o.radius),
                 None => Reach::Each(&k.radius[s..e]),
             };
-            (self.block, self.bits) = (b, c.planes.near_block(&k.x[s..e], r));
+            (self.block, self.bits) = (b, c.wall_lanes.near_block(&k.x[s..e], r));
         }
         self.bits >> (i % NEAR_BLOCK) & 1 != 0
     }

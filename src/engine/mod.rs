@@ -44,7 +44,7 @@ use crate::scene::plan::Plan;
 use crate::scene::{Aabb, Scene, TemplateId};
 use forces::SlotForce;
 use neighbor::NeighborList;
-use walls::{FacetRef, MESH_SLOTS, MeshSlot, PlaneLanes, WallGeom};
+use walls::{FacetRef, MESH_SLOTS, MeshSlot, WallGeom, WallLanes};
 
 /// Smallest number of particles per rayon task.
 const PAR_PARTICLES: usize = 512;
@@ -61,8 +61,8 @@ pub struct Engine<'a> {
     walls: Vec<WallGeom>,
     /// The live walls' facets at their current pose, made at each force pass.
     facets: Vec<FacetRef>,
-    /// Their planes, when all facets are planes, for the force pass's wall test.
-    planes: PlaneLanes,
+    /// Their lane test, when all facets are planes or cylinders, for the force pass's wall test.
+    wall_lanes: WallLanes,
     /// Some wall has motion laws (otherwise no pose is evaluated at all).
     any_moving: bool,
     per: Periodic,
@@ -142,7 +142,7 @@ impl<'a> Engine<'a> {
             any_moving: walls.iter().any(|w| w.moving),
             walls,
             facets: Vec::new(),
-            planes: PlaneLanes::default(),
+            wall_lanes: WallLanes::default(),
             per,
             removal: per.removal_box(),
             n_facets: facet0.max(1),

@@ -222,13 +222,13 @@ impl Engine<'_> {
             self.move_walls(time, v_time);
         }
         WallGeom::facets(&self.walls, &mut self.facets);
-        self.planes.fill(&self.facets);
+        self.wall_lanes.fill(&self.facets);
         let pass = Pass {
             plan: self.plan,
             per: &self.per,
             walls: &self.walls,
             facets: &self.facets,
-            planes: &self.planes,
+            wall_lanes: &self.wall_lanes,
             gravity: self.gravity,
             n_facets: self.n_facets,
             mesh_slots: self.mesh_slots,

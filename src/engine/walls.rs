@@ -73,28 +73,36 @@ pub struct WallGeom {
 }
 
 /// Facet `k` of wall `wall`, at wall-history slot `slot` of a particle's row; a plane's
-/// point and normal at the wall's current pose.
+/// point and normal (a box's facets are planes), or a cylinder's centre, unit axis and
+/// radius, at the wall's current pose.
 #[derive(Clone, Copy, Debug)]
 pub struct FacetRef {
     pub wall: usize,
     pub k: usize,
     pub slot: usize,
     pub plane: Option<(Vec3, Vec3)>,
+    pub cyl: Option<(Vec3, Vec3, Real)>,
 }
 
-/// The facets' planes, when every live facet is one: blocks of particles are tested
-/// against all of them four particles at a time, so that the facet loop runs only for
+/// The facets as blocks of particles are tested against them, four particles at a time,
+/// when every live facet is a plane or a cylinder: the facet loop then runs only for
 /// particles near a wall or touching one the step before (whose histories may need
-/// clearing). The distances are `facet_of`'s, operation for operation (for planes along an
-/// axis, to the bit for a finite position: see `axis`). `demdeck check` states the same rule
+/// clearing). A plane's distances are `facet_of`'s, operation for operation (for planes
+/// along an axis, to the bit for a finite position: see `axis`). A cylinder's test is
+/// looser: a particle is far from it only where its distance from the axis is outside
+/// R -+ r by a relative [`CYL_MARGIN`] of the squares, far more than the rounding of either
+/// computation, so a skipped facet is always one the loop finds untouched (beyond the
+/// extent the rim is no nearer than R -+ r). `demdeck check` states the same rule
 /// (scene/build.rs).
 #[derive(Clone, Default)]
-pub struct PlaneLanes {
-    all_planes: bool,
+pub struct WallLanes {
+    all_lanes: bool,
     /// The CPU has AVX2 (checked at `fill`).
     avx2: bool,
     /// Point and unit normal of each plane, by axis, each value in all four lanes.
     planes: Vec<[F4; 6]>,
+    /// Centre and unit axis, by axis, and radius of each cylinder, in all four lanes.
+    cyls: Vec<[F4; 7]>,
     /// The planes whose normal is an axis, +e_a or -e_a (the box walls of most decks), as
     /// bounds along a in all four lanes (`None` for an axis without such planes): the
     /// greatest point of the +e_a planes (-infinity if none) and the least of the -e_a
@@ -105,7 +113,7 @@ pub struct PlaneLanes {
     axis: [Option<[F4; 2]>; 3],
 }
 
-/// Particles per [`PlaneLanes::near_block`]: one bit each.
+/// Particles per [`WallLanes::near_block`]: one bit each.
 pub const NEAR_BLOCK: usize = 64;
 
 /// The radii of a block of particles: one for all, or one each.
@@ -124,21 +132,44 @@ impl Reach<'_> {
     }
 }
 
-impl PlaneLanes {
-    /// The planes of `facets` (none unless all are planes).
+/// The relative margin of the squared bounds of a cylinder's lane test ([`WallLanes`]).
+const CYL_MARGIN: Real = 1e-9;
+
+/// Whether a particle at `rel` from a cylinder's centre, of radius `rp`, may be within
+/// reach of it (unit axis `a`, radius `big`): in the lanes' operation order, so that the
+/// plain and AVX2 tests agree to the bit.
+#[inline(always)]
+fn cyl_near(rel: [Real; 3], a: [Real; 3], big: Real, rp: Real) -> bool {
+    let s = (rel[0] * a[0] + rel[1] * a[1]) + rel[2] * a[2];
+    let rho = [0, 1, 2].map(|k| rel[k] - s * a[k]);
+    let d2 = (rho[0] * rho[0] + rho[1] * rho[1]) + rho[2] * rho[2];
+    let (hi, lo) = (big + rp, big - rp);
+    // Comparisons with a NaN are false: near.
+    let far =
+        d2 >= (hi * hi) * (1.0 + CYL_MARGIN) || (lo > 0.0 && d2 <= (lo * lo) * (1.0 - CYL_MARGIN));
+    !far
+}
+
+impl WallLanes {
+    /// The planes and cylinders of `facets` (none unless all are one or the other).
     pub fn fill(&mut self, facets: &[FacetRef]) {
         self.planes.clear();
+        self.cyls.clear();
         self.axis = [None; 3];
         #[cfg(target_arch = "x86_64")]
         {
             self.avx2 = std::arch::is_x86_feature_detected!("avx2");
         }
-        self.all_planes = !facets.is_empty() && facets.iter().all(|f| f.plane.is_some());
-        if !self.all_planes {
+        self.all_lanes =
+            !facets.is_empty() && (facets.iter()).all(|f| f.plane.is_some() || f.cyl.is_some());
+        if !self.all_lanes {
             return;
         }
+        let s = F4::splat;
+        for (c, a, r) in facets.iter().filter_map(|f| f.cyl) {
+            (self.cyls).push([s(c[0]), s(c[1]), s(c[2]), s(a[0]), s(a[1]), s(a[2]), s(r)]);
+        }
         for (p, n) in facets.iter().filter_map(|f| f.plane) {
-            let s = F4::splat;
             match (0..3).find(|&a| n[a].abs() == 1.0) {
                 Some(a) if n.iter().filter(|&&c| c == 0.0).count() == 2 => {
                     let b = self.axis[a].get_or_insert([s(Real::NEG_INFINITY), s(Real::INFINITY)]);
@@ -154,11 +185,12 @@ impl PlaneLanes {
     }
 
     /// Bit k: whether a facet may be within `r.at(k)` of `x[k]` (at most [`NEAR_BLOCK`]
-    /// particles): every bit when the lanes are not in use, else whether some distance is
-    /// below the radius (or not a number), as the loop tests it.
+    /// particles): every bit when the lanes are not in use, else whether some plane's
+    /// distance is below the radius (or not a number), as the loop tests it, or a cylinder
+    /// may be within reach ([`cyl_near`]).
     pub fn near_block(&self, x: &[Vec3], r: Reach) -> u64 {
         debug_assert!(x.len() <= NEAR_BLOCK);
-        if !self.all_planes {
+        if !self.all_lanes {
             return u64::MAX;
         }
         #[cfg(target_arch = "x86_64")]
@@ -181,6 +213,9 @@ impl PlaneLanes {
                 (self.axis[a]).is_some_and(|[lo, hi]| {
                     within(x[k][a] - lo.0[0], k) || within(hi.0[0] - x[k][a], k)
                 })
+            }) || self.cyls.iter().any(|g| {
+                let rel = [0, 1, 2].map(|a| x[k][a] - g[a].0[0]);
+                cyl_near(rel, [3, 4, 5].map(|a| g[a].0[0]), g[6].0[0], r.at(k))
             });
             bits | (near as u64) << k
         })
@@ -234,6 +269,36 @@ impl PlaneLanes {
                         near = _mm256_or_pd(near, _mm256_cmp_pd::<_CMP_NGE_UQ>(d, rb));
                     }
                 }
+            }
+            // `cyl_near`, operation for operation.
+            let (mul, add, sub) = (_mm256_mul_pd, _mm256_add_pd, _mm256_sub_pd);
+            for g in &self.cyls {
+                let rel = [0, 1, 2].map(|a| sub(xs[a], load(&g[a])));
+                let ax = [3, 4, 5].map(|a| load(&g[a]));
+                let s = add(
+                    add(mul(rel[0], ax[0]), mul(rel[1], ax[1])),
+                    mul(rel[2], ax[2]),
+                );
+                let rho = [0, 1, 2].map(|a| sub(rel[a], mul(s, ax[a])));
+                let d2 = add(
+                    add(mul(rho[0], rho[0]), mul(rho[1], rho[1])),
+                    mul(rho[2], rho[2]),
+                );
+                let big = load(&g[6]);
+                let (hi, lo) = (add(big, rb), sub(big, rb));
+                let hi2 = mul(mul(hi, hi), _mm256_set1_pd(1.0 + CYL_MARGIN));
+                let lo2 = mul(mul(lo, lo), _mm256_set1_pd(1.0 - CYL_MARGIN));
+                let far = _mm256_or_pd(
+                    _mm256_cmp_pd::<_CMP_GE_OQ>(d2, hi2),
+                    _mm256_and_pd(
+                        _mm256_cmp_pd::<_CMP_GT_OQ>(lo, _mm256_setzero_pd()),
+                        _mm256_cmp_pd::<_CMP_LE_OQ>(d2, lo2),
+                    ),
+                );
+                near = _mm256_or_pd(
+                    near,
+                    _mm256_andnot_pd(far, _mm256_castsi256_pd(_mm256_set1_epi64x(-1))),
+                );
             }
             bits |= (_mm256_movemask_pd(near) as u64) << k;
             k += 4;
@@ -360,15 +425,20 @@ impl WallGeom {
     pub fn facets(walls: &[WallGeom], out: &mut Vec<FacetRef>) {
         out.clear();
         for (w, wall) in walls.iter().enumerate().filter(|(_, w)| !w.removed) {
-            let plane = match wall.shape {
-                Geom::Plane { p, n } => Some((p, n)),
-                _ => None,
-            };
-            out.extend((0..wall.n_facets()).map(|k| FacetRef {
-                wall: w,
-                k,
-                slot: wall.facet0 + k,
-                plane,
+            out.extend((0..wall.n_facets()).map(|k| {
+                let (plane, cyl) = match wall.shape {
+                    Geom::Plane { p, n } => (Some((p, n)), None),
+                    Geom::Box(ref planes) => (Some(planes[k]), None),
+                    Geom::Cyl { c, a, r, .. } => (None, Some((c, a, r))),
+                    Geom::Mesh => (None, None),
+                };
+                FacetRef {
+                    wall: w,
+                    k,
+                    slot: wall.facet0 + k,
+                    plane,
+                    cyl,
+                }
             }));
         }
     }
@@ -377,7 +447,7 @@ impl WallGeom {
     #[inline(always)]
     pub fn facet_of(&self, f: &FacetRef, x: Vec3) -> (Real, Vec3) {
         match f.plane {
-            // The same arithmetic as `facet`.
+            // The same arithmetic as `facet` (a plane's, a box facet's).
             Some((p, n)) => ((x - p).dot(&n), n),
             None => self.facet(f.k, x),
         }
@@ -605,7 +675,7 @@ mod tests {
             .collect();
         let mut facets = vec![];
         WallGeom::facets(&walls, &mut facets);
-        let mut lanes = PlaneLanes::default();
+        let mut lanes = WallLanes::default();
         lanes.fill(&facets);
         let axes = lanes.axis.iter().filter(|b| b.is_some()).count();
         assert_eq!((lanes.planes.len(), axes), (5, 3));
@@ -643,6 +713,114 @@ mod tests {
         assert_eq!(
             lanes.near_block(&[Vec3::repeat(1e9)], Reach::One(0.001)),
             u64::MAX
+        );
+    }
+
+    /// With cylinders, a block's bit is clear only where the facet loop finds every facet
+    /// untouched, and clear wherever a particle is clearly away from all of them (its
+    /// distance from each axis outside R -+ r by a millionth): cylinders along x, y, z and
+    /// one turned, short ones (particles beyond the extent), a thin one (r > R), a floor,
+    /// points on an axis and not a number; the plain and AVX2 tests agree to the bit.
+    #[test]
+    fn cylinder_lanes_skip_only_facets_the_loop_finds_untouched() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let cyl = |axis, center, radius, lo, hi| WallShape::Cylinder {
+            axis,
+            center,
+            radius,
+            lo,
+            hi,
+            side: crate::scene::Side::Inside,
+        };
+        let mut turned = WallGeom::new(
+            &cyl(1, vec3(0.01, 0.0, 0.02), 0.03, -0.1, 0.1),
+            true,
+            3,
+            0.01,
+        );
+        turned.set_pose(Pose {
+            rotation: nalgebra::Rotation3::from_euler_angles(0.3, -0.5, 0.2),
+            ..Pose::REST
+        });
+        let floor = WallShape::Plane {
+            point: vec3(0.0, 0.0, -0.04),
+            normal: vec3(0.0, 0.0, 1.0),
+        };
+        let walls = vec![
+            WallGeom::new(&cyl(2, Vec3::zeros(), 0.04, -0.05, 0.05), false, 0, 0.01),
+            WallGeom::new(
+                &cyl(0, vec3(0.0, 0.01, -0.01), 0.025, -0.01, 0.02),
+                false,
+                1,
+                0.01,
+            ),
+            WallGeom::new(
+                &cyl(1, vec3(0.005, 0.0, 0.0), 0.002, -0.05, 0.05),
+                false,
+                2,
+                0.01,
+            ),
+            turned,
+            WallGeom::new(&floor, false, 4, 0.01),
+        ];
+        let mut facets = vec![];
+        WallGeom::facets(&walls, &mut facets);
+        let mut lanes = WallLanes::default();
+        lanes.fill(&facets);
+        assert_eq!(lanes.cyls.len(), 4);
+        let (w, fs) = (&walls, &facets);
+        let loop_far = |x: Vec3, r: Real| fs.iter().all(|f| w[f.wall].facet_of(f, x).0 >= r);
+        // Clearly away: each plane at r or more, each axis outside R -+ r by a millionth.
+        let clear = |x: Vec3, r: Real| {
+            fs.iter().all(|f| match f.cyl {
+                Some((c, a, big)) => {
+                    let rel = x - c;
+                    let rho = (rel - rel.dot(&a) * a).norm();
+                    rho > (big + r) * (1.0 + 1e-6) || rho < (big - r) * (1.0 - 1e-6)
+                }
+                None => w[f.wall].facet_of(f, x).0 >= r,
+            })
+        };
+        let (mut skipped, mut clear_count) = (0, 0);
+        for round in 0..400 {
+            let len = if round % 2 == 0 { NEAR_BLOCK } else { 7 };
+            let mut x: Vec<Vec3> = (0..len)
+                .map(|_| Vec3::from_fn(|_, _| 0.12 * (rng.random::<Real>() - 0.5)))
+                .collect();
+            let r: Vec<Real> = (0..len)
+                .map(|_| 0.001 + 0.006 * rng.random::<Real>())
+                .collect();
+            if round % 5 == 0 {
+                x[0] = vec3(0.0, 0.0, 0.01);
+                x[1] = vec3(Real::NAN, 0.0, 0.0);
+            }
+            for reach in [Reach::One(0.003), Reach::Each(&r)] {
+                let bits = lanes.near_block(&x, reach);
+                assert_eq!(lanes.near_from(&x, reach, 0), bits, "plain: x {x:?}");
+                for (k, &xk) in x.iter().enumerate() {
+                    let near = bits >> k & 1 != 0;
+                    let rk = reach.at(k);
+                    if !near {
+                        assert!(
+                            loop_far(xk, rk),
+                            "skipped a touching facet at {xk:?}, r {rk}"
+                        );
+                        skipped += 1;
+                    }
+                    if clear(xk, rk) {
+                        assert!(!near, "near though clearly away at {xk:?}, r {rk}");
+                        clear_count += 1;
+                    }
+                    if xk[0].is_nan() {
+                        assert!(near, "not a number is near");
+                    }
+                }
+            }
+        }
+        assert!(
+            skipped > 5000 && clear_count > 5000,
+            "{skipped} skipped, {clear_count} clear"
         );
     }
 

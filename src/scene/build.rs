@@ -742,19 +742,15 @@ pub fn plan_of(scene: &Scene) -> Plan {
             moving.join(", ")
         ),
     });
-    // As the engine's `PlaneLanes` decides: facets (mesh walls have none of their own), every
-    // one a plane.
-    let facet_walls: Vec<&WallShape> = (scene.walls.values())
-        .map(|w| &w.shape)
-        .filter(|s| !matches!(s, WallShape::Mesh { .. }))
-        .collect();
-    let planes = !facet_walls.is_empty()
-        && (facet_walls.iter()).all(|s| matches!(s, WallShape::Plane { .. }));
-    if planes {
-        let n = facet_walls.len();
-        let s = if n == 1 { "" } else { "s" };
+    // As the engine's `WallLanes` decides: facets (mesh walls have none of their own), every
+    // one a plane (a box is six) or a cylinder.
+    let facet_walls = (scene.walls.values())
+        .filter(|w| !matches!(w.shape, WallShape::Mesh { .. }))
+        .count();
+    if facet_walls > 0 {
+        let s = if facet_walls == 1 { "" } else { "s" };
         notes.push(format!(
-            "wall test: particles four at a time against {n} plane{s}; a particle away from all of them skips the wall loop"
+            "wall test: particles four at a time against {facet_walls} wall{s} (planes, boxes, cylinders); a particle away from all of them skips the wall loop"
         ));
     }
     let axes: Vec<&str> = ["x", "y", "z"]
