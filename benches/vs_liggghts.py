@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Side-by-side throughput: demdeck and LIGGGHTS on the same scenes, in one run.
 
-    python3 benches/vs_liggghts.py [--scenes bed2k,bed20k,flow20k,mix,box,drum,plate,clumps] [--reps 2]
+    python3 benches/vs_liggghts.py [--scenes bed2k,bed20k,flow20k,mix,box,cylinder,drum,plate,clumps] [--reps 2]
                                    [--threads 1,2] [--features] [--keep DIR]
 
 Scenes:
@@ -14,6 +14,8 @@ Scenes:
   mix                     settled bed of 5/7/10 mm POM (decks/bench/mix.deck and its export)
   box                     4/5/6 mm POM settled in a closed box with side walls, nothing periodic
                           (decks/bench/box.deck and its export)
+  cylinder                3/5/8 mm POM settled in an upright cylinder on a floor, the study's
+                          container (decks/bench/cylinder.deck and its export)
   drum, plate             the shipped decks/drum.deck and decks/vibrating_plate.deck and their
                           exports (LIGGGHTS runs their moving walls as meshes), whole runs timed
   clumps                  demdeck only: settled bed of 10-sphere gravel clumps (decks/bench/clumps.deck)
@@ -64,6 +66,7 @@ DECKS = {
     "plate": ("decks/vibrating_plate.deck", "all"),
     "clumps": ("decks/bench/clumps.deck", "blocks"),
     "box": ("decks/bench/box.deck", "blocks"),
+    "cylinder": ("decks/bench/cylinder.deck", "blocks"),
 }
 DEMDECK_ONLY = {"clumps"}
 LOOP = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
@@ -100,7 +103,7 @@ def demdeck(deck, threads, out, sets, timed, settled=None):
     _, rss = run([DEMDECK, "run", os.path.join(ROOT, deck), "--quiet", "--threads", str(threads),
                   "--out", out] + sets + restart, ROOT)
     s = json.load(open(os.path.join(out, "summary.json")))
-    runs = [st for st in s["stages"] if st["kind"] == "run"]
+    runs = run_stages(s)
     stages = runs[-3:] if timed == "blocks" else runs
     n = s["particles"]
     if timed == "all":
@@ -108,6 +111,11 @@ def demdeck(deck, threads, out, sets, timed, settled=None):
     else:
         rates = [n * st["steps"] / st["wall_s"] for st in stages]
     return rates, n, s, rss
+
+
+def run_stages(summary):
+    """The stages of a demdeck summary that step: `run` and `run until rest`."""
+    return [st for st in summary["stages"] if st["kind"] in ("run", "run_until_rest")]
 
 
 def loops(out, timed):
@@ -208,7 +216,7 @@ def deck_scene(scene, threads, reps, have_liggghts, deck=None, timed=None, sets=
             rates, n, s, rss = demdeck(deck, t, os.path.join(work, f"dd{t}"), list(sets), timed, settled)
             dd += rates
             drss = max(drss, rss)
-        runs = [st for st in s["stages"] if st["kind"] == "run"]
+        runs = run_stages(s)
         steps = f"3 x {runs[-1]['steps']}" if timed == "blocks" else f"{sum(st['steps'] for st in runs)} (whole run)"
         row(f"{scene} ({n})", t, lg, dd, steps, stages_of(s), drss * 1024 / n, lrss * 1024 / n)
     shutil.rmtree(work, ignore_errors=True)

@@ -99,9 +99,10 @@ fn every_bad_deck_reports_the_expected_diagnostic_at_the_expected_place() {
 
 #[test]
 fn every_shipped_deck_passes_check() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("decks");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let out = std::env::temp_dir().join("demdeck-good-deck-out");
-    for e in std::fs::read_dir(&dir).unwrap() {
+    let decks = ["decks", "decks/bench"].map(|d| std::fs::read_dir(root.join(d)).unwrap());
+    for e in decks.into_iter().flatten() {
         let f = e.unwrap().path();
         if f.extension().is_some_and(|x| x == "deck") {
             let (sources, result) = check::diagnose(&f, &[], &out);
