@@ -559,7 +559,7 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
     }
 }
 
-/// The plane test's bits of the block of [`NEAR_BLOCK`] particles holding the last one
+/// The wall test's bits of the block of [`NEAR_BLOCK`] particles holding the last one
 /// asked for (blocks start at multiples of it, so the passes' chunks share them).
 struct Near {
     block: usize,
@@ -613,7 +613,7 @@ struct Rows<'a> {
     touch: &'a mut [bool],
 }
 
-/// What the finish carries from run to run: the plane test's block, the wall contacts
+/// What the finish carries from run to run: the wall test's block, the wall contacts
 /// (count and worst), the lowest particle the kick left not finite or too fast.
 struct Finish {
     near: Near,

@@ -707,7 +707,7 @@ mod tests {
             near > tested / 10 && near < tested * 9 / 10,
             "{near} of {tested} near"
         );
-        // Not all planes: every particle goes through the loop.
+        // A facet neither a plane nor a cylinder: every particle goes through the loop.
         facets[2].plane = None;
         lanes.fill(&facets);
         assert_eq!(
