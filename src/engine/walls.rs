@@ -160,8 +160,8 @@ impl WallLanes {
         {
             self.avx2 = std::arch::is_x86_feature_detected!("avx2");
         }
-        self.all_lanes =
-            !facets.is_empty() && (facets.iter()).all(|f| f.plane.is_some() || f.cyl.is_some());
+        // Without facets (no walls, or meshes only) no particle is near one.
+        self.all_lanes = (facets.iter()).all(|f| f.plane.is_some() || f.cyl.is_some());
         if !self.all_lanes {
             return;
         }
