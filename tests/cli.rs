@@ -1,6 +1,10 @@
 //! The command line as a user meets it: shipped decks run, bad decks exit with code 2 and a
 //! located message, results do not depend on the thread count.
 
+#[path = "common/scratch.rs"]
+mod scratch;
+
+use scratch::scratch as tmp;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -10,12 +14,6 @@ fn demdeck() -> Command {
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("demdeck-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
 }
 
 fn summary(dir: &Path) -> serde_json::Value {
@@ -107,7 +105,7 @@ fn too_large_time_step_is_refused_by_check_with_the_safe_value() {
     let out = demdeck()
         .args(["check", "decks/drop.deck", "--set", "en=0.8"])
         .arg("--out")
-        .arg(tmp("dt"))
+        .arg(&tmp("dt"))
         .current_dir(root())
         .output()
         .unwrap();
@@ -116,7 +114,8 @@ fn too_large_time_step_is_refused_by_check_with_the_safe_value() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let deck = tmp("dtdeck").with_extension("deck");
+    let dir = tmp("dtdeck");
+    let deck = dir.join("drop.deck");
     let text = std::fs::read_to_string(root().join("decks/drop.deck")).unwrap();
     assert!(
         text.contains("timestep auto fraction ${dtfrac}"),
@@ -148,7 +147,8 @@ fn too_large_time_step_is_refused_by_check_with_the_safe_value() {
 
 #[test]
 fn misspelt_command_gets_a_suggestion_and_exit_code_2() {
-    let deck = tmp("typo").with_extension("deck");
+    let dir = tmp("typo");
+    let deck = dir.join("typo.deck");
     std::fs::write(
         &deck,
         "domain 0 1 0 1 0 1\nmaterail pom density 1000 youngs 1e9 poisson 0.3\n",

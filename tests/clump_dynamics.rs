@@ -4,6 +4,8 @@
 
 #[path = "common/clumps.rs"]
 mod clumps;
+#[path = "common/scratch.rs"]
+mod scratch;
 
 use clumps::{GRAVEL10, materials, scene_of};
 use demdeck::engine::Engine;

@@ -3,6 +3,8 @@
 
 #[path = "common/clumps.rs"]
 mod clumps;
+#[path = "common/scratch.rs"]
+mod scratch;
 
 use clumps::{GRAVEL10, errors_of, materials, scene_of};
 use std::f64::consts::PI;

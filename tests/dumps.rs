@@ -1,7 +1,11 @@
 //! HDF5 dump layout, crash safety and the XDMF sidecar.
 
+#[path = "common/scratch.rs"]
+mod scratch;
+
+use scratch::scratch;
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::sync::{Mutex, MutexGuard};
 use std::time::Duration;
@@ -20,13 +24,6 @@ const WRITER_ENV: &str = "DEMDECK_TEST_KILLED_WRITER";
 fn serial() -> MutexGuard<'static, ()> {
     static LOCK: Mutex<()> = Mutex::new(());
     LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("demdeck-dumps-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 fn all_fields() -> Vec<DumpField> {
@@ -210,7 +207,6 @@ fn frames_with_growing_count_read_back_exactly() {
             assert_eq!(unit(name), u, "unit of {name}");
         }
     }
-    let _ = std::fs::remove_dir_all(dir);
 }
 
 #[test]
@@ -226,7 +222,6 @@ fn only_requested_fields_are_written() {
     assert_eq!(names, ["id", "position"]);
     let xdmf = std::fs::read_to_string(dir.join("few.xdmf")).unwrap();
     assert!(!xdmf.contains("velocity"));
-    let _ = std::fs::remove_dir_all(dir);
 }
 
 #[test]
@@ -252,7 +247,6 @@ fn mismatched_rows_are_rejected() {
         "{err}"
     );
     assert_eq!(dump.frames(), 0);
-    let _ = std::fs::remove_dir_all(dir);
 }
 
 /// Child half of `killed_run_keeps_frames`: writes frames until killed, announcing each
@@ -328,7 +322,6 @@ fn killed_run_keeps_frames() {
             "frame {name}"
         );
     }
-    let _ = std::fs::remove_dir_all(dir);
 }
 
 /// Checks that every tag is closed in order; enough to catch a truncated or mangled sidecar.
@@ -385,7 +378,6 @@ fn xdmf_sidecar_lists_every_frame() {
         assert!(xdmf.contains(&time), "missing {time}");
         assert!(xdmf.contains(&format!("NumberOfElements=\"{n}\"")));
     }
-    let _ = std::fs::remove_dir_all(dir);
 }
 
 #[test]
@@ -410,5 +402,4 @@ fn probe_writable_reports_unwritable_and_leaves_nothing() {
     std::fs::write(dir.join("old.h5"), b"keep").unwrap();
     probe_writable(&dir.join("old.h5")).unwrap();
     assert_eq!(std::fs::read(dir.join("old.h5")).unwrap(), b"keep");
-    let _ = std::fs::remove_dir_all(dir);
 }

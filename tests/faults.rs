@@ -2,6 +2,10 @@
 //! cannot be written is reported before the simulation starts, and a full disk is reported
 //! at the failing write, keeping the frames written before it.
 
+#[path = "common/scratch.rs"]
+mod scratch;
+
+use scratch::scratch as tmp;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -12,12 +16,6 @@ fn demdeck() -> Command {
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("demdeck-faults-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
 }
 
 /// Start the settle deck with dumps every 5 ms and wait until `frames` frames are written.
@@ -132,7 +130,6 @@ fn drop_run(out: &Path, prefix: &str) -> (Option<i32>, String) {
 fn full_disk_at_the_dump_is_reported_before_the_run() {
     // /dev/full fails every write with ENOSPC, as a full disk does.
     let out = tmp("devfull");
-    std::fs::create_dir_all(&out).unwrap();
     std::os::unix::fs::symlink("/dev/full", out.join("drop.h5")).unwrap();
     let (code, err) = drop_run(&out, "exec");
     println!("{err}");

@@ -4,7 +4,11 @@
 //! the forces are evaluated again at the change); a run continued from a checkpoint written
 //! after the change keeps the new gravity; `check` and the LIGGGHTS export carry the stage.
 
+#[path = "common/scratch.rs"]
+mod scratch;
+
 use demdeck::run::{self, Progress, RunOptions};
+use scratch::scratch as tmp;
 use std::path::{Path, PathBuf};
 
 /// One 5 mm POM sphere at rest, free (no walls): 1,000 steps under g1 = (0, 0, -9.81),
@@ -23,13 +27,6 @@ run 0.01 s
 gravity 5 0 0
 run 0.0125 s
 "#;
-
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("demdeck-gravity-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 fn deck(dir: &Path) -> PathBuf {
     write_deck(dir, DECK)

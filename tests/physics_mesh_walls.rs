@@ -247,9 +247,9 @@ fn rotating_mesh_drum_drags_a_sphere_like_the_primitive_cylinder() {
 }
 
 /// A deck with the base scene plus `walls`, in a fresh folder holding `meshes/plate.stl`
-/// (an open two-triangle square).
-fn deck_with(tag: &str, walls: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("demdeck-mesh-{tag}-{}", std::process::id()));
+/// (an open two-triangle square); the folder goes when the test ends.
+fn deck_with(tag: &str, walls: &str) -> (scratch::Scratch, std::path::PathBuf) {
+    let dir = scratch::scratch(&format!("mesh-{tag}"));
     std::fs::create_dir_all(dir.join("meshes")).unwrap();
     let plate = stl::rectangle(
         vec3(-0.04, -0.04, 0.0),
@@ -276,12 +276,12 @@ fn deck_with(tag: &str, walls: &str) -> std::path::PathBuf {
         format!("{base}{walls}\ninsert bed at 0 0 0.05 template p5\nrun 1 ms\n"),
     )
     .unwrap();
-    path
+    (dir, path)
 }
 
 #[test]
 fn deck_mesh_and_screen_walls_build_and_warn_for_an_open_mesh() {
-    let path = deck_with(
+    let (_dir, path) = deck_with(
         "ok",
         "wall plate mesh file meshes/plate.stl scale 0.5 rotate axis z angle 90 deg translate 0 0 1 mm material steel\n\
          wall sieve screen aperture 8 mm wire 1.5 mm region -40 mm 40 mm -40 mm 40 mm height 20 mm material steel",
@@ -322,7 +322,7 @@ fn deck_mesh_and_screen_walls_build_and_warn_for_an_open_mesh() {
 
 #[test]
 fn deck_missing_stl_is_an_error_at_the_path() {
-    let path = deck_with(
+    let (_dir, path) = deck_with(
         "missing",
         "wall plate mesh file meshes/nope.stl material steel",
     );

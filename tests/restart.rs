@@ -4,8 +4,12 @@
 //! stage continues it to that deck's own numbers; a checkpoint of another deck, of other
 //! `--set` values, or a damaged one is refused with exit code 2 before any output is touched.
 
+#[path = "common/scratch.rs"]
+mod scratch;
+
 use demdeck::engine::Engine;
 use demdeck::run::{self, Progress, RunOptions};
+use scratch::scratch as tmp;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::OnceLock;
@@ -70,16 +74,9 @@ fn demdeck() -> Command {
     Command::new(env!("CARGO_BIN_EXE_demdeck"))
 }
 
-/// A fresh folder for one test's outputs.
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("demdeck-restart-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-/// A deck and its uninterrupted run (made once per test binary). Every run of a deck uses
-/// the same deck path: dumps store it, so another path would give other bytes.
+/// A deck and its uninterrupted run (made once per test binary, in Cargo's folder for
+/// integration tests' files, replaced by the next run). Every run of a deck uses the same
+/// deck path: dumps store it, so another path would give other bytes.
 struct Reference {
     deck: PathBuf,
     out: PathBuf,
@@ -87,7 +84,9 @@ struct Reference {
 
 fn reference(cell: &'static OnceLock<Reference>, name: &str, text: &str) -> &'static Reference {
     cell.get_or_init(|| {
-        let dir = tmp(name);
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("restart-{name}"));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
         let deck = dir.join(format!("{name}.deck"));
         std::fs::write(&deck, text).unwrap();
         let out = dir.join("reference");
@@ -247,7 +246,7 @@ fn interrupted_right_after_an_insertion_the_continued_run_is_identical() {
     let out = tmp("spheres-at-insert");
     let scene = demdeck::scene::load(&r.deck, &[]).1.ok().unwrap().scene;
     let opts = RunOptions {
-        out_dir: out.clone(),
+        out_dir: out.to_path_buf(),
         threads: 1,
         progress: Progress::Quiet,
         interrupt: Some(&STOP),
@@ -278,7 +277,8 @@ fn an_engine_restored_just_after_an_insertion_steps_bit_for_bit_as_the_original(
     }
     // The lists now lag behind the second insertion until the next step rebuilds them.
     a.insert(1).unwrap();
-    let file = tmp("engine").join("engine.ckpt");
+    let dir = tmp("engine");
+    let file = dir.join("engine.ckpt");
     demdeck::restart::write(&file, 1, &a.snapshot()).unwrap();
     let mut b = Engine::new(&scene, &plan);
     b.restore(demdeck::restart::read(&file, &[1]).unwrap().0)

@@ -100,7 +100,7 @@ fn soft_contact_stops_with_a_stiffness_diagnostic_when_the_overlap_passes_10_per
 fn soft_contact_overlap_above_one_percent_warns_without_stopping() {
     // The drop deck with k_n 1e3 N/m: peak overlap 5.5 % of the diameter at 0.99 m/s.
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let dir = std::env::temp_dir().join(format!("demdeck-stress-soft-{}", std::process::id()));
+    let dir = scratch::scratch("stress-soft");
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_demdeck"))
         .args([
             "run",

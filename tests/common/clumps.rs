@@ -2,26 +2,27 @@
 //! build the scene and plan.
 #![allow(dead_code)] // each test binary uses a different subset
 
+use crate::scratch::{Scratch, scratch};
 use demdeck::scene::Scene;
 use demdeck::scene::plan::Plan;
 use std::path::PathBuf;
 
-/// Write `deck` as `name.deck` in a fresh temp folder, with `extra` files beside it.
-fn write_deck(name: &str, deck: &str, extra: &[(&str, &str)]) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("demdeck-clump-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+/// Write `deck` as `name.deck` in a fresh temp folder (gone with the returned guard), with
+/// `extra` files beside it.
+fn write_deck(name: &str, deck: &str, extra: &[(&str, &str)]) -> (Scratch, PathBuf) {
+    let dir = scratch(&format!("clump-{name}"));
     for (f, text) in extra {
         std::fs::write(dir.join(f), text).unwrap();
     }
     let path: PathBuf = dir.join(format!("{name}.deck"));
     std::fs::write(&path, deck).unwrap();
-    path
+    (dir, path)
 }
 
 /// Build the scene of `deck` (written as `name.deck` in a fresh temp folder, with
 /// `extra` files beside it). Panics with the rendered diagnostics if the deck is bad.
 pub fn scene_of(name: &str, deck: &str, extra: &[(&str, &str)]) -> (Scene, Plan) {
-    let path = write_deck(name, deck, extra);
+    let (_dir, path) = write_deck(name, deck, extra);
     let (sources, built) = demdeck::scene::load(&path, &[]);
     let built = built.unwrap_or_else(|d| panic!("{}", d.render(&sources, false)));
     let plan = Plan::from_scene(&built.scene);
@@ -30,7 +31,7 @@ pub fn scene_of(name: &str, deck: &str, extra: &[(&str, &str)]) -> (Scene, Plan)
 
 /// The diagnostics of a deck that must fail, rendered.
 pub fn errors_of(name: &str, deck: &str, extra: &[(&str, &str)]) -> String {
-    let path = write_deck(name, deck, extra);
+    let (_dir, path) = write_deck(name, deck, extra);
     let (sources, built) = demdeck::scene::load(&path, &[]);
     match built {
         Ok(_) => panic!("deck {name} should fail"),

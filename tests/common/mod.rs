@@ -3,6 +3,8 @@
 #![allow(dead_code)] // each test binary uses a different subset
 #![allow(clippy::result_large_err)] // Diagnostic is the project's error type (src/lib.rs)
 
+pub mod scratch;
+
 use demdeck::deck::{Diagnostic, Span};
 use demdeck::engine::Engine;
 use demdeck::math::{Real, Vec3, vec3};
