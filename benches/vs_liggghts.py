@@ -32,7 +32,8 @@ stay in DIR/SCENE and a later invocation reuses them: the 100,000 bed takes most
 to settle), then run a warm-up block and three timed blocks. Both codes run alternately
 (LIGGGHTS, demdeck, LIGGGHTS, demdeck, ...) for each thread/rank count.
 Printed per scene and thread count: particle-steps per second of each code (median over
-timed blocks and repetitions), their ratio, the steps timed, demdeck's time per engine
+timed blocks and repetitions), their ratio (with several repetitions, the range of each
+repetition's own ratio after it: the VM's swings), the steps timed, demdeck's time per engine
 stage, and peak memory (RSS) per particle. `--features` also runs bed2k in demdeck with
 rolling friction off and with all friction off, to show what each kernel costs.
 Needs a release build (`cargo build --release`) and, for the LIGGGHTS columns, `liggghts`
@@ -133,9 +134,16 @@ def stages_of(s):
 
 
 def row(scene, t, lg, dd, steps, stages, dmem, lmem):
-    lm = statistics.median(lg) if lg else float("nan")
-    dm = statistics.median(dd)
+    """`lg`, `dd`: each repetition's block rates (LIGGGHTS's empty without it). The ratio is
+    that of the medians over all blocks; with several repetitions, the range of the
+    repetitions' own ratios follows it (each LIGGGHTS run against the demdeck run after it),
+    to show how far the machine's swings move one sample."""
+    lm = statistics.median(x for r in lg for x in r) if lg else float("nan")
+    dm = statistics.median(x for r in dd for x in r)
     ratio = f"{dm / lm:.2f}x" if lg else "-"
+    if len(lg) > 1:
+        each = [statistics.median(d) / statistics.median(l) for l, d in zip(lg, dd)]
+        ratio += f" ({min(each):.2f}-{max(each):.2f})"
     lcol = f"{lm / 1e6:.2f} M" if lg else "-"
     lmem = f"{lmem:.0f} B" if lg else "-"
     print(f"| {scene} | {t} | {lcol} | {dm / 1e6:.2f} M | {ratio} | {steps} | {stages} | {dmem:.0f} B / {lmem} |",
@@ -181,11 +189,11 @@ def bed(scene, threads, reps, have_liggghts, sets=(), label=None, keep=None):
             if have_liggghts:
                 out, rss = run(liggghts_cmd(t, ["-in", "in.bench", "-var", "TAG", scene, "-var", "NT", str(nt)]
                                             + gravity), work)
-                lg += loops(out, "blocks")
+                lg.append(loops(out, "blocks"))
                 lrss = max(lrss, rss)
             rates, _, s, rss = demdeck("decks/bench/bed.deck", t, os.path.join(work, f"dd{t}"), sets, "blocks",
                                        settled)
-            dd += rates
+            dd.append(rates)
             drss = max(drss, rss)
         row(label or f"{scene} ({n})", t, lg, dd, f"3 x {nt}", stages_of(s), drss * 1024 / n, lrss * 1024 / n)
     if not keep:
@@ -210,11 +218,11 @@ def deck_scene(scene, threads, reps, have_liggghts, deck=None, timed=None, sets=
         for _ in range(reps):
             if with_lg:
                 out, rss = run(liggghts_cmd(t, ["-in", "in.liggghts", "-echo", "none"]), lgdir)
-                lg += loops(out, timed)
+                lg.append(loops(out, timed))
                 lrss = max(lrss, rss)
             settled = os.path.join(work, "settled") if timed == "blocks" and not sets and scene in DECKS else None
             rates, n, s, rss = demdeck(deck, t, os.path.join(work, f"dd{t}"), list(sets), timed, settled)
-            dd += rates
+            dd.append(rates)
             drss = max(drss, rss)
         runs = run_stages(s)
         steps = f"3 x {runs[-1]['steps']}" if timed == "blocks" else f"{sum(st['steps'] for st in runs)} (whole run)"
@@ -247,7 +255,7 @@ def main():
         print("liggghts not found (bash tools/setup.sh installs it): demdeck columns only\n")
     cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
     print(f"# demdeck vs LIGGGHTS 3.8.0 on {os.cpu_count()} cores ({cpu}); medians of timed blocks x {a.reps} repetitions\n")
-    print("| scene (particles) | threads/ranks | LIGGGHTS p-steps/s | demdeck p-steps/s | ratio | steps timed | demdeck stages | peak RSS per particle demdeck / LIGGGHTS |")
+    print("| scene (particles) | threads/ranks | LIGGGHTS p-steps/s | demdeck p-steps/s | ratio (range over repetitions) | steps timed | demdeck stages | peak RSS per particle demdeck / LIGGGHTS |")
     print("|---|---|---|---|---|---|---|---|")
     if a.deck:
         sets = [x for kv in a.set for x in ("--set", kv)]
