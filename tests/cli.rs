@@ -102,10 +102,11 @@ fn settle_deck_dumps_are_bit_identical_with_one_and_two_threads() {
 
 #[test]
 fn too_large_time_step_is_refused_by_check_with_the_safe_value() {
+    let dir = tmp("dt");
     let out = demdeck()
         .args(["check", "decks/drop.deck", "--set", "en=0.8"])
         .arg("--out")
-        .arg(&tmp("dt"))
+        .arg(dir.as_os_str())
         .current_dir(root())
         .output()
         .unwrap();
@@ -114,7 +115,6 @@ fn too_large_time_step_is_refused_by_check_with_the_safe_value() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let dir = tmp("dtdeck");
     let deck = dir.join("drop.deck");
     let text = std::fs::read_to_string(root().join("decks/drop.deck")).unwrap();
     assert!(
@@ -221,10 +221,13 @@ fn a_run_into_closed_pipes_still_writes_its_outputs() {
 }
 
 /// The first line of `demdeck check DECK` (run from the repository) that contains `key`,
-/// trimmed.
+/// trimmed. Each call has its own output folder: `check` probes that the outputs can be
+/// created, and tests run in parallel.
 fn check_line(deck: &str, key: &str) -> Option<String> {
+    let dir = tmp("check");
     let out = demdeck()
-        .args(["check", deck])
+        .args(["check", deck, "--out"])
+        .arg(dir.as_os_str())
         .current_dir(root())
         .output()
         .unwrap();

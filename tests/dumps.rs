@@ -403,3 +403,31 @@ fn probe_writable_reports_unwritable_and_leaves_nothing() {
     probe_writable(&dir.join("old.h5")).unwrap();
     assert_eq!(std::fs::read(dir.join("old.h5")).unwrap(), b"keep");
 }
+
+/// Runs or checks of one deck started together probe the same files: a file another probe
+/// has just created is an existing one, not an error (`demdeck check` once failed so with
+/// "file exists" when two tests checked one deck at the same time).
+#[test]
+fn concurrent_probes_of_one_file_all_pass_and_leave_nothing() {
+    let dir = scratch("probe-race");
+    let path = dir.join("settled.ckpt");
+    let failures: Vec<String> = std::thread::scope(|s| {
+        let probes: Vec<_> = (0..4)
+            .map(|_| {
+                s.spawn(|| {
+                    (0..2000)
+                        .filter_map(|_| probe_writable(&path).err().map(|e| e.to_string()))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        probes.into_iter().flat_map(|p| p.join().unwrap()).collect()
+    });
+    assert!(
+        failures.is_empty(),
+        "{} failed, first: {}",
+        failures.len(),
+        failures[0]
+    );
+    assert!(!path.exists(), "a probe left its file");
+}

@@ -241,6 +241,39 @@ fn folder_of(path: &Path) -> &Path {
     }
 }
 
+/// Create the file at `path` and remove it again, or, if it exists, open it for writing
+/// without truncation (that checks permission and keeps the old dump intact). Runs or checks
+/// of one deck started together probe the same files: one may create or remove the file
+/// between another's two calls, which then tries again.
+fn create_or_open(path: &Path) -> std::io::Result<()> {
+    use std::io::ErrorKind::{AlreadyExists, NotFound};
+    let mut tries = 0;
+    loop {
+        tries += 1;
+        let e = match fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(path)
+        {
+            // Another probe may have removed it already.
+            Ok(_) => match fs::remove_file(path) {
+                Err(e) if e.kind() != NotFound => return Err(e),
+                _ => return Ok(()),
+            },
+            Err(e) if e.kind() == AlreadyExists => {
+                match fs::OpenOptions::new().write(true).open(path) {
+                    Ok(_) => return Ok(()),
+                    Err(e) => e,
+                }
+            }
+            Err(e) => e,
+        };
+        if e.kind() != NotFound || tries == 100 {
+            return Err(e);
+        }
+    }
+}
+
 /// Check before a run that a dump file can be created at `path` (folder exists or can be
 /// created, writable); no file is left behind, and folders it had to create are removed.
 pub fn probe_writable(path: &Path) -> Result<(), OutputError> {
@@ -260,20 +293,8 @@ pub fn probe_writable(path: &Path) -> Result<(), OutputError> {
     }
     let result = if path.is_dir() {
         Err(fail("a folder has that name".into()))
-    } else if path.exists() {
-        // Opening without truncation checks permission and keeps the old dump intact.
-        fs::OpenOptions::new()
-            .write(true)
-            .open(path)
-            .map(drop)
-            .map_err(|e| fail(describe(&e)))
     } else {
-        fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(path)
-            .and_then(|_| fs::remove_file(path))
-            .map_err(|e| fail(describe(&e)))
+        create_or_open(path).map_err(|e| fail(describe(&e)))
     };
     for dir in missing {
         let _ = fs::remove_dir(dir);
