@@ -34,8 +34,8 @@ to settle), then run a warm-up block and three timed blocks. Both codes run alte
 Printed per scene and thread count: particle-steps per second of each code (median over
 timed blocks and repetitions), their ratio (with several repetitions, the range of each
 repetition's own ratio after it: the VM's swings; the ratio of the overall medians can fall
-outside it when the two codes' medians come from different repetitions), the steps timed, demdeck's time per engine
-stage, and peak memory (RSS) per particle. `--features` also runs bed2k in demdeck with
+outside it when the two codes' medians come from different repetitions), the steps timed,
+demdeck's time per engine stage, and peak memory (RSS) per particle. `--features` also runs bed2k in demdeck with
 rolling friction off and with all friction off, to show what each kernel costs.
 Needs a release build (`cargo build --release`) and, for the LIGGGHTS columns, `liggghts`
 and `mpirun` on PATH (tools/setup.sh installs them).

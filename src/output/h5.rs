@@ -250,26 +250,21 @@ fn create_or_open(path: &Path) -> std::io::Result<()> {
     let mut tries = 0;
     loop {
         tries += 1;
-        let e = match fs::OpenOptions::new()
+        let attempt = match fs::OpenOptions::new()
             .write(true)
             .create_new(true)
             .open(path)
         {
-            // Another probe may have removed it already.
-            Ok(_) => match fs::remove_file(path) {
-                Err(e) if e.kind() != NotFound => return Err(e),
-                _ => return Ok(()),
-            },
+            Ok(_) => fs::remove_file(path),
             Err(e) if e.kind() == AlreadyExists => {
-                match fs::OpenOptions::new().write(true).open(path) {
-                    Ok(_) => return Ok(()),
-                    Err(e) => e,
-                }
+                fs::OpenOptions::new().write(true).open(path).map(drop)
             }
-            Err(e) => e,
+            Err(e) => Err(e),
         };
-        if e.kind() != NotFound || tries == 100 {
-            return Err(e);
+        match attempt {
+            // Removed by another probe between the two calls.
+            Err(e) if e.kind() == NotFound && tries < 100 => continue,
+            r => return r,
         }
     }
 }
