@@ -153,7 +153,7 @@ struct Consts<'a> {
 }
 
 /// The state as the pass reads it, and the arrays it writes: velocities, angular
-/// velocities, forces and torques (the last two cleared).
+/// velocities, forces and torques (the last two to be cleared by the pass).
 fn split(st: &mut State) -> (Consts<'_>, [&mut [Vec3]; 4]) {
     let State {
         x,
@@ -168,8 +168,6 @@ fn split(st: &mut State) -> (Consts<'_>, [&mut [Vec3]; 4]) {
         inv_inertia,
         ..
     } = st;
-    f.fill(Vec3::zeros());
-    torque.fill(Vec3::zeros());
     let k = Consts {
         x,
         radius,
@@ -365,6 +363,8 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
     let nl = &mut *a.nl;
     a.cross.resize(nl.cin.len(), SlotForce::default());
     let (k, [v, w, f, torque]) = split(a.state);
+    f.fill(Vec3::zeros());
+    torque.fill(Vec3::zeros());
     let lists = Lists {
         start: &nl.start,
         pi: &nl.pi,
@@ -495,6 +495,10 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
     let (vr, wr) = (&*v, &*w);
     let zone = |(mut z, batch): (ZoneTask, &mut Batch)| {
         let mut worst = Worst::NONE;
+        // Each zone clears its own rows (the zones cover all particles): in parallel, and
+        // into the cache just before the pass writes them.
+        z.f.fill(Vec3::zeros());
+        z.t.fill(Vec3::zeros());
         z.cross.fill(SlotForce::default());
         let mut cur = Cursor::new(&z);
         while cur.done < z.z1 {
