@@ -410,24 +410,27 @@ fn probe_writable_reports_unwritable_and_leaves_nothing() {
 #[test]
 fn concurrent_probes_of_one_file_all_pass_and_leave_nothing() {
     let dir = scratch("probe-race");
-    let path = dir.join("settled.ckpt");
-    let failures: Vec<String> = std::thread::scope(|s| {
-        let probes: Vec<_> = (0..4)
-            .map(|_| {
-                s.spawn(|| {
-                    (0..2000)
-                        .filter_map(|_| probe_writable(&path).err().map(|e| e.to_string()))
-                        .collect::<Vec<_>>()
+    // In a folder that exists, and in folders the probes create and remove.
+    for path in [dir.join("settled.ckpt"), dir.join("out/bed/settled.ckpt")] {
+        let failures: Vec<String> = std::thread::scope(|s| {
+            let probes: Vec<_> = (0..4)
+                .map(|_| {
+                    s.spawn(|| {
+                        (0..2000)
+                            .filter_map(|_| probe_writable(&path).err().map(|e| e.to_string()))
+                            .collect::<Vec<_>>()
+                    })
                 })
-            })
-            .collect();
-        probes.into_iter().flat_map(|p| p.join().unwrap()).collect()
-    });
-    assert!(
-        failures.is_empty(),
-        "{} failed, first: {}",
-        failures.len(),
-        failures[0]
-    );
-    assert!(!path.exists(), "a probe left its file");
+                .collect();
+            probes.into_iter().flat_map(|p| p.join().unwrap()).collect()
+        });
+        assert!(
+            failures.is_empty(),
+            "{}: {} failed, first: {}",
+            path.display(),
+            failures.len(),
+            failures[0]
+        );
+        assert!(!path.exists(), "a probe left {}", path.display());
+    }
 }

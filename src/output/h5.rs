@@ -242,28 +242,31 @@ fn folder_of(path: &Path) -> &Path {
 }
 
 /// Create the file at `path` and remove it again, or, if it exists, open it for writing
-/// without truncation (that checks permission and keeps the old dump intact). Runs or checks
-/// of one deck started together probe the same files: one may create or remove the file
-/// between another's two calls, which then tries again.
+/// without truncation (that checks permission and keeps the old dump intact).
 fn create_or_open(path: &Path) -> std::io::Result<()> {
+    match fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(path)
+    {
+        Ok(_) => fs::remove_file(path),
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+            fs::OpenOptions::new().write(true).open(path).map(drop)
+        }
+        Err(e) => Err(e),
+    }
+}
+
+/// `op`, again while it fails because a file or folder vanished or appeared between two of
+/// its system calls (at most 100 times): runs or checks of one deck started together probe
+/// the same paths, and one may create or remove the file, or the folders it made for it,
+/// while another is at it (`create_dir_all` then reports "not found" or "exists").
+fn again_if_raced(mut op: impl FnMut() -> std::io::Result<()>) -> std::io::Result<()> {
     use std::io::ErrorKind::{AlreadyExists, NotFound};
-    let mut tries = 0;
+    let mut tries = 1;
     loop {
-        tries += 1;
-        let attempt = match fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(path)
-        {
-            Ok(_) => fs::remove_file(path),
-            Err(e) if e.kind() == AlreadyExists => {
-                fs::OpenOptions::new().write(true).open(path).map(drop)
-            }
-            Err(e) => Err(e),
-        };
-        match attempt {
-            // Removed by another probe between the two calls.
-            Err(e) if e.kind() == NotFound && tries < 100 => continue,
+        match op() {
+            Err(e) if matches!(e.kind(), NotFound | AlreadyExists) && tries < 100 => tries += 1,
             r => return r,
         }
     }
@@ -279,7 +282,7 @@ pub fn probe_writable(path: &Path) -> Result<(), OutputError> {
     let folder = folder_of(path);
     // Folders that do not exist yet, innermost first, so they can be removed afterwards.
     let missing: Vec<&Path> = folder.ancestors().take_while(|p| !p.exists()).collect();
-    if let Err(e) = fs::create_dir_all(folder) {
+    if let Err(e) = again_if_raced(|| fs::create_dir_all(folder)) {
         return Err(fail(format!(
             "cannot create folder `{}`: {}",
             folder.display(),
@@ -289,7 +292,11 @@ pub fn probe_writable(path: &Path) -> Result<(), OutputError> {
     let result = if path.is_dir() {
         Err(fail("a folder has that name".into()))
     } else {
-        create_or_open(path).map_err(|e| fail(describe(&e)))
+        again_if_raced(|| {
+            fs::create_dir_all(folder)?;
+            create_or_open(path)
+        })
+        .map_err(|e| fail(describe(&e)))
     };
     for dir in missing {
         let _ = fs::remove_dir(dir);
