@@ -453,6 +453,9 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
     let nl = &mut *a.nl;
     a.cross.resize(nl.cin.len(), SlotForce::default());
     let (k, [v, w, f, torque]) = split(a.state);
+    // The zones clear the forces, so they must cover every particle (the lists are rebuilt
+    // before a pass whenever particles were added or removed).
+    debug_assert_eq!(nl.zones.last().map(|&z| z as usize), Some(f.len()));
     // Pass 1: each zone with its own slices of the forces, the history and the buffer.
     let lists = Lists {
         start: &nl.start,
