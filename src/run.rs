@@ -415,16 +415,18 @@ impl<'a> Driver<'a> {
         }
         // A checkpoint is taken between iterations, so a resumed run enters here.
         while self.eng.time() < t_end - 0.5 * dt {
-            if self
-                .opts
-                .interrupt
-                .is_some_and(|f| f.load(Ordering::Relaxed))
-            {
+            // Half a step ahead, the step that completes it comes first.
+            if self.interrupt_asked() && !self.eng.is_ahead() {
                 self.interrupted = true;
                 self.checkpoint()?;
                 return Ok(false);
             }
-            self.eng.step().map_err(RunError::Unstable)?;
+            if self.unread_after_step(t_end, check_every) {
+                self.eng.step_ahead()
+            } else {
+                self.eng.step()
+            }
+            .map_err(RunError::Unstable)?;
             self.outputs()?;
             if let Some(hold) = hold
                 && self.eng.steps().is_multiple_of(check_every)
@@ -451,6 +453,23 @@ impl<'a> Driver<'a> {
         }
         self.done_before += t_end - stage_start;
         Ok(false)
+    }
+
+    fn interrupt_asked(&self) -> bool {
+        (self.opts.interrupt).is_some_and(|f| f.load(Ordering::Relaxed))
+    }
+
+    /// Whether nothing reads the particles after the coming step and another step follows
+    /// it in this stage (`integrate`'s loop, with its rest test every `check_every` steps):
+    /// then the engine may drift ahead into that step ([`Engine::step_ahead`]).
+    fn unread_after_step(&self, t_end: Real, check_every: u64) -> bool {
+        let (t1, dt) = (self.eng.time_after_step(), self.scene.timestep);
+        t1 < t_end - 0.5 * dt
+            && !(self.eng.steps() + 1).is_multiple_of(check_every)
+            && !self.interrupt_asked()
+            && !self.probes.iter().any(|p| p.reads_at(t1, dt))
+            && !self.dumps.iter().any(|(_, s)| s.due_at(t1, dt))
+            && !(self.restart.as_ref()).is_some_and(|r| r.next.due_at(t1, dt))
     }
 
     /// Write the checkpoint of `restart` (replacing the last one), if the deck has one.

@@ -8,12 +8,14 @@ use demdeck::scene::{Amount, Region, Side, WallShape};
 use rand::{RngExt, SeedableRng};
 
 /// Pour `count` spheres of two sizes into a cylinder with friction and rolling friction
-/// for `steps` steps.
+/// for `steps` steps; with `ahead` every step but the last is [`Engine::step_ahead`]. Also
+/// returns how many steps drifted ahead.
 fn pour(
     threads: usize,
     count: usize,
     steps: usize,
-) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64, usize, usize) {
+    ahead: bool,
+) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, u64, usize, usize, usize) {
     let mut b = SceneBuilder::new();
     let pom = b.material("pom", POM_DENSITY);
     let steel = b.material("steel", 7850.0);
@@ -59,22 +61,29 @@ fn pour(
                 rng.random::<f64>() - 0.5,
             );
         }
-        let mut contacts = 0;
-        for _ in 0..steps {
-            e.step().unwrap();
+        let (mut contacts, mut drifted) = (0, 0);
+        for k in 0..steps {
+            if ahead && k + 1 < steps {
+                e.step_ahead().unwrap();
+            } else {
+                e.step().unwrap();
+            }
             contacts += e.contact_count();
+            drifted += e.is_ahead() as usize;
         }
         let (x, v, w, passes) = trajectory(&e);
-        (x, v, w, passes, contacts, e.force_zones())
+        (x, v, w, passes, contacts, e.force_zones(), drifted)
     })
 }
 
 /// 1 and 2 threads, bit for bit; the 2-thread run must split `passes` passes per step
 /// across threads (from `ZONED_FROM` particles the first half-kick and the two zoned force
-/// passes; none below, exactly).
+/// passes; none below, exactly). So must both stepping ahead, which the zoned pass run in
+/// parallel does at every step but the last (a split pass less per step: the drift is in
+/// the force pass), the sequential pass never.
 fn same_with_one_and_two_threads(count: usize, steps: usize, passes: u64, zones: usize) {
-    let (x1, v1, w1, p1, c1, z1) = pour(1, count, steps);
-    let (x2, v2, w2, p2, c2, z2) = pour(2, count, steps);
+    let (x1, v1, w1, p1, c1, z1, d1) = pour(1, count, steps, false);
+    let (x2, v2, w2, p2, c2, z2, d2) = pour(2, count, steps, false);
     assert_eq!((z1, z2), (zones, zones), "zones of the force pass");
     println!(
         "{} particles, {c1} contact-steps; parallel passes: {p1} (1 thread), {p2} (2 threads)",
@@ -92,6 +101,7 @@ fn same_with_one_and_two_threads(count: usize, steps: usize, passes: u64, zones:
     // At least one contact per 400 particle-steps.
     assert!(c1 > count * steps / 400, "the pour must collide");
     assert_eq!(c1, c2);
+    assert_eq!((d1, d2), (0, 0), "stepped ahead unasked");
     let bits = |a: &[Vec3]| {
         a.iter()
             .flat_map(|v| v.iter().map(|c| c.to_bits()))
@@ -100,6 +110,30 @@ fn same_with_one_and_two_threads(count: usize, steps: usize, passes: u64, zones:
     assert!(bits(&x1) == bits(&x2), "positions differ");
     assert!(bits(&v1) == bits(&v2), "velocities differ");
     assert!(bits(&w1) == bits(&w2), "angular velocities differ");
+    for threads in [1, 2] {
+        let (xa, va, wa, pa, ca, _, da) = pour(threads, count, steps, true);
+        let ahead = if threads > 1 && passes > 0 {
+            steps - 1
+        } else {
+            0
+        };
+        assert_eq!(da, ahead, "steps that drifted ahead ({threads} threads)");
+        let split = if threads == 1 { 0 } else { p2 - ahead as u64 };
+        assert_eq!(pa, split, "split passes stepping ahead ({threads} threads)");
+        assert_eq!(c1, ca);
+        assert!(
+            bits(&x1) == bits(&xa),
+            "positions differ stepping ahead ({threads} threads)"
+        );
+        assert!(
+            bits(&v1) == bits(&va),
+            "velocities differ stepping ahead ({threads} threads)"
+        );
+        assert!(
+            bits(&w1) == bits(&wa),
+            "angular velocities differ stepping ahead ({threads} threads)"
+        );
+    }
 }
 
 /// Below `ZONED_FROM` particles nothing is split (an idle worker only slows the main one).

@@ -65,6 +65,7 @@ impl Engine<'_> {
             x_build,
             need_rebuild,
             forces_valid,
+            drifted,
             steps,
             next_id,
             lost,
@@ -73,6 +74,8 @@ impl Engine<'_> {
             max_overlap,
             counters: _,
         } = self;
+        // Half a step ahead the state is not one of the run's (`Engine::step_ahead`).
+        assert!(drifted.is_none(), "a snapshot after a step ahead");
         EngineState {
             state: state.clone(),
             bodies: bodies.clone(),
@@ -129,6 +132,7 @@ impl Engine<'_> {
         self.x_build = s.x_build;
         self.need_rebuild = s.need_rebuild;
         self.forces_valid = s.forces_valid;
+        self.drifted = None;
         self.steps = s.steps;
         self.next_id = s.next_id;
         self.lost = s.lost;

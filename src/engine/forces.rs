@@ -17,14 +17,15 @@
 //! zones depend on the particle count and the lists only, so any thread count gives the
 //! same bits.
 
-use super::integrate;
 use super::lanes::{self, Batch};
 use super::neighbor::NeighborList;
 use super::periodic::Periodic;
 use super::screen;
 use super::state::State;
 use super::walls::{self, FacetRef, MeshSlot, NEAR_BLOCK, Reach, WallGeom, WallLanes};
+use super::{guard, integrate};
 use crate::math::{Real, Vec3};
+use crate::scene::Aabb;
 use crate::scene::plan::{OneSize, Plan};
 use rayon::prelude::*;
 
@@ -102,6 +103,11 @@ pub struct Pass<'a> {
     pub hist_dt: Real,
     /// Kick the velocities after the forces (spheres; rigid bodies kick themselves).
     pub kick: bool,
+    /// With `kick`: drift ahead, i.e. also make the next step's first half kick and drift
+    /// (`integrate::drift`, the removal box given) of each chunk the zoned pass finishes in
+    /// parallel, while it is in cache; see [`Outcome::drifted`]. The sequential pass does
+    /// not drift (its separate sweep is cheaper than drifting behind its finish).
+    pub ahead: Option<&'a Aabb>,
 }
 
 /// The engine's arrays a force pass writes.
@@ -116,6 +122,8 @@ pub struct Arrays<'a> {
     /// One batch per zone, kept between passes (23 KB each: zeroing them per pass was a
     /// third of a small scene's memset).
     pub batches: &'a mut Vec<Batch>,
+    /// Positions at the last neighbour build, which the drift shifts with a wrap.
+    pub x_build: &'a mut [Vec3],
 }
 
 /// What a pass found: pair and wall contacts, and the first particle whose kicked state is
@@ -126,6 +134,13 @@ pub struct Outcome {
     pub bad: Option<usize>,
     /// Whether the work was split across threads.
     pub parallel: bool,
+    /// When the pass drifted ahead ([`Pass::ahead`]): the drift's largest squared
+    /// displacement and particles outside, as `integrate::initial` returns them. A pair
+    /// overlap past the guard stops all drifting, a chunk with a wall overlap past it or a
+    /// kicked state not finite or too fast is not drifted: the guard's diagnostic reads its
+    /// culprit as it is (the step fails then; a partner in another chunk may read half a
+    /// step on).
+    pub drifted: Option<(Real, usize)>,
 }
 
 /// One zone's rows: particles `z0..z1` with their slices of the forces and torques (from
@@ -141,10 +156,10 @@ struct ZoneTask<'a> {
     cross: &'a mut [SlotForce],
 }
 
-/// Read-only per-particle arrays.
+/// Per-particle arrays the pass only reads (the positions are apart: a pass that drifts
+/// ahead writes them behind its finish).
 #[derive(Clone, Copy)]
 struct Consts<'a> {
-    x: &'a [Vec3],
     radius: &'a [Real],
     template: &'a [u16],
     mass: &'a [Real],
@@ -152,9 +167,10 @@ struct Consts<'a> {
     inv_inertia: &'a [Real],
 }
 
-/// The state as the pass reads it, and the arrays it writes: velocities, angular
-/// velocities, forces and torques (the last two to be cleared by the pass).
-fn split(st: &mut State) -> (Consts<'_>, [&mut [Vec3]; 4]) {
+/// The positions, what else of the state the pass reads, and the arrays it writes:
+/// velocities, angular velocities, forces and torques (the last two to be cleared by the
+/// pass).
+fn split(st: &mut State) -> (&mut [Vec3], Consts<'_>, [&mut [Vec3]; 4]) {
     let State {
         x,
         v,
@@ -169,14 +185,13 @@ fn split(st: &mut State) -> (Consts<'_>, [&mut [Vec3]; 4]) {
         ..
     } = st;
     let k = Consts {
-        x,
         radius,
         template,
         mass,
         inv_mass,
         inv_inertia,
     };
-    (k, [v, w, f, torque])
+    (x, k, [v, w, f, torque])
 }
 
 /// Evaluate all forces into `state.f`/`state.torque` (and kick, with `pass.kick`).
@@ -232,7 +247,7 @@ impl Cursor {
         &mut self,
         c: &Pass,
         k: &Consts,
-        (v, w): (&[Vec3], &[Vec3]),
+        (x, v, w): (&[Vec3], &[Vec3], &[Vec3]),
         l: &Lists,
         z: &mut ZoneTask,
         b: &mut Batch,
@@ -240,7 +255,7 @@ impl Cursor {
         let q0 = b.n;
         let reads = screen::Reads {
             per: c.per,
-            x: k.x,
+            x,
             radius: k.radius,
             rs: c.plan.uniform_sphere.map(|s| s.radius + s.radius),
             pi: l.pi,
@@ -362,7 +377,7 @@ fn prefetch<T>(p: *const T) {
 fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) -> Outcome {
     let nl = &mut *a.nl;
     a.cross.resize(nl.cin.len(), SlotForce::default());
-    let (k, [v, w, f, torque]) = split(a.state);
+    let (x, k, [v, w, f, torque]) = split(a.state);
     f.fill(Vec3::zeros());
     torque.fill(Vec3::zeros());
     let lists = Lists {
@@ -372,7 +387,7 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
         pj: &nl.pj,
         cross0: &nl.cross0,
     };
-    let n = k.x.len();
+    let n = x.len();
     let mut z = ZoneTask {
         z0: 0,
         z1: n,
@@ -392,11 +407,12 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
     // One zone has no cross entries.
     let zoned = !nl.cin.is_empty();
     while cur.done < n {
-        cur.fill::<T, P>(c, &k, (v, w), &lists, &mut z, batch);
+        cur.fill::<T, P>(c, &k, (x, v, w), &lists, &mut z, batch);
         let done = cur.apply::<T, R>(c, &mut z, batch, &mut pairs);
         let cross = zoned.then_some((&*z.cross, &nl.cin0[..], &nl.cin[..]));
         let mut rows = Rows {
             i0: 0,
+            x,
             v,
             w,
             f: z.f,
@@ -412,7 +428,30 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
         walls: fin.walls,
         bad: fin.bad,
         parallel: false,
+        drifted: None,
     }
+}
+
+/// The next step's first half kick and drift (`integrate::drift`) of the particles from
+/// `i0` on in these slices: (largest squared displacement, particles outside `removal`).
+fn drift_range(
+    c: &Pass,
+    k: &Consts,
+    (x, v, w): (&mut [Vec3], &mut [Vec3], &mut [Vec3]),
+    x_build: &mut [Vec3],
+    (f, t): (&[Vec3], &[Vec3]),
+    removal: &Aabb,
+    i0: usize,
+) -> (Real, usize) {
+    let masses = (k.mass, k.inv_mass, k.inv_inertia);
+    let inv = integrate::Masses::of(c.plan.uniform_sphere, masses, i0..i0 + x.len());
+    let dt = c.plan.dt;
+    integrate::drift(
+        (x, v, w, x_build),
+        (f, t, inv),
+        (removal, c.per),
+        (0.5 * dt, dt),
+    )
 }
 
 /// The first `n` kept batches, empty, made for this plan's constants where missing (lanes
@@ -452,7 +491,7 @@ fn add_cross((cross, cin0, cin): Cross, i: usize, (f, t): (&mut Vec3, &mut Vec3)
 fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) -> Outcome {
     let nl = &mut *a.nl;
     a.cross.resize(nl.cin.len(), SlotForce::default());
-    let (k, [v, w, f, torque]) = split(a.state);
+    let (x, k, [v, w, f, torque]) = split(a.state);
     // The zones clear the forces, so they must cover every particle (the lists are rebuilt
     // before a pass whenever particles were added or removed).
     debug_assert_eq!(nl.zones.last().map(|&z| z as usize), Some(f.len()));
@@ -495,7 +534,7 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
         };
         tasks.push((zone, kept.next().expect("a batch per zone")));
     }
-    let (vr, wr) = (&*v, &*w);
+    let (xr, vr, wr) = (&*x, &*v, &*w);
     let zone = |(mut z, batch): (ZoneTask, &mut Batch)| {
         let mut worst = Worst::NONE;
         // Each zone clears its own rows (the zones cover all particles): in parallel, and
@@ -505,7 +544,7 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
         z.cross.fill(SlotForce::default());
         let mut cur = Cursor::new(&z);
         while cur.done < z.z1 {
-            cur.fill::<T, P>(c, &k, (vr, wr), &lists, &mut z, batch);
+            cur.fill::<T, P>(c, &k, (xr, vr, wr), &lists, &mut z, batch);
             cur.apply::<T, R>(c, &mut z, batch, &mut worst);
         }
         worst
@@ -515,11 +554,14 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
         .map(zone)
         .reduce(|| Worst::NONE, Worst::merge);
     // Pass 2: per particle, its cross terms in slot order, then walls, gravity, kick; in
-    // chunks, each a plain loop (a zip of seven per-item producers costs more than the work).
+    // chunks, each a plain loop (a zip of eight per-item producers costs more than the work).
+    // Drifting ahead, each chunk then drifts: pass 1 has read every position it needs.
     let (cross, cin0, cin) = (&*a.cross, &nl.cin0, &nl.cin);
     let (nf, ms) = (c.n_facets, c.mesh_slots);
     let chunk = PARTICLES;
-    let (walls, bad) = (
+    let ahead = c.ahead.filter(|_| pairs.ratio <= guard::MAX_OVERLAP);
+    let (walls, bad, drifted) = (
+        (x.par_chunks_mut(chunk), a.x_build.par_chunks_mut(chunk)),
         f.par_chunks_mut(chunk),
         torque.par_chunks_mut(chunk),
         v.par_chunks_mut(chunk),
@@ -530,11 +572,12 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
     )
         .into_par_iter()
         .enumerate()
-        .map(|(b, (f, t, v, w, wall_hist, mesh_hist, touch))| {
+        .map(|(b, ((x, xb), f, t, v, w, wall_hist, mesh_hist, touch))| {
             let i0 = b * chunk;
             let n = f.len();
             let mut rows = Rows {
                 i0,
+                x,
                 v,
                 w,
                 f,
@@ -546,16 +589,23 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
             let mut fin = Finish::NEW;
             let cross = Some((&cross[..], &cin0[..], &cin[..]));
             finish_range::<T, R>(c, &k, cross, i0..i0 + n, &mut rows, &mut fin);
-            (fin.walls, fin.bad)
+            let drifted = ahead
+                .filter(|_| fin.bad.is_none() && fin.walls.ratio <= guard::MAX_OVERLAP)
+                .map(|removal| {
+                    let moving = (rows.x, rows.v, rows.w);
+                    drift_range(c, &k, moving, xb, (rows.f, rows.t), removal, i0)
+                });
+            (fin.walls, fin.bad, drifted)
         })
         .reduce(
-            || (Worst::NONE, None),
-            |(wa, ba), (wb, bb)| {
+            || (Worst::NONE, None, Some((0.0, 0))),
+            |(wa, ba, da), (wb, bb, db)| {
                 let bad = match (ba, bb) {
                     (Some(x), Some(y)) => Some(x.min(y)),
                     (x, y) => x.or(y),
                 };
-                (Worst::merge(wa, wb), bad)
+                let drifted = da.zip(db).map(|(a, b)| (a.0.max(b.0), a.1 + b.1));
+                (Worst::merge(wa, wb), bad, drifted)
             },
         );
     Outcome {
@@ -563,6 +613,7 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
         walls,
         bad,
         parallel: true,
+        drifted: if ahead.is_some() { drifted } else { None },
     }
 }
 
@@ -582,35 +633,38 @@ impl Near {
     /// Whether particle i may be within reach of a facet (always when the lanes are not in
     /// use).
     #[inline(always)]
-    fn of(&mut self, c: &Pass, k: &Consts, i: usize) -> bool {
+    fn of(&mut self, c: &Pass, k: &Consts, (x, i0): (&[Vec3], usize), i: usize) -> bool {
         let b = i / NEAR_BLOCK;
         if b != self.block {
             let s = b * NEAR_BLOCK;
-            let e = (s + NEAR_BLOCK).min(k.x.len());
+            let e = (s + NEAR_BLOCK).min(i0 + x.len());
             let r = match c.plan.uniform_sphere {
                 Some(o) => Reach::One(o.radius),
                 None => Reach::Each(&k.radius[s..e]),
             };
-            (self.block, self.bits) = (b, c.wall_lanes.near_block(&k.x[s..e], r));
+            let x = &x[s - i0..e - i0];
+            (self.block, self.bits) = (b, c.wall_lanes.near_block(x, r));
         }
         self.bits >> (i % NEAR_BLOCK) & 1 != 0
     }
 
     /// Whether none of particles i..i + 4 may be (false where they straddle two blocks).
     #[inline(always)]
-    fn none_of_four(&mut self, c: &Pass, k: &Consts, i: usize) -> bool {
+    fn none_of_four(&mut self, c: &Pass, k: &Consts, x: (&[Vec3], usize), i: usize) -> bool {
         if i / NEAR_BLOCK != (i + 3) / NEAR_BLOCK {
             return false;
         }
-        self.of(c, k, i);
+        self.of(c, k, x, i);
         self.bits >> (i % NEAR_BLOCK) & 0b1111 == 0
     }
 }
 
-/// The arrays the finish of a run of particles writes, from particle `i0` on: velocities,
-/// angular velocities, forces, torques, wall and mesh history rows, wall touches.
+/// The arrays the finish of a run of particles reads or writes, from particle `i0` on:
+/// positions, velocities, angular velocities, forces, torques, wall and mesh history rows,
+/// wall touches.
 struct Rows<'a> {
     i0: usize,
+    x: &'a mut [Vec3],
     v: &'a mut [Vec3],
     w: &'a mut [Vec3],
     f: &'a mut [Vec3],
@@ -675,7 +729,7 @@ fn finish_range<const T: bool, const R: bool>(
             if i + 4 <= range.end
                 && !c.has_mesh
                 && !o.touch[r..r + 4].contains(&true)
-                && s.near.none_of_four(c, k, i)
+                && s.near.none_of_four(c, k, (o.x, o.i0), i)
             {
                 if let Some(cross) = cross {
                     for q in 0..4 {
@@ -700,7 +754,7 @@ fn finish_range<const T: bool, const R: bool>(
             if let Some(cross) = cross {
                 add_cross(cross, i, (&mut o.f[r], &mut o.t[r]));
             }
-            let facets = o.touch[r] || s.near.of(c, k, i);
+            let facets = o.touch[r] || s.near.of(c, k, (o.x, o.i0), i);
             if facets || c.has_mesh {
                 walled[n] = i as u32 | if facets { FACETS } else { 0 };
                 n += 1;
@@ -717,7 +771,7 @@ fn finish_range<const T: bool, const R: bool>(
                 &mut o.wall_hist[r * nf..(r + 1) * nf],
                 &mut o.mesh_hist[r * ms..(r + 1) * ms],
             );
-            let body = (&o.v[r], &o.w[r]);
+            let body = (o.x[r], &o.v[r], &o.w[r]);
             let before = s.walls.count;
             let sums = (&mut o.f[r], &mut o.t[r]);
             wall_terms::<T, R>(c, k, i, body, sums, rows, facets, &mut s.walls);
@@ -779,21 +833,21 @@ fn flag(bad: &mut Option<usize>, i: usize) {
     *bad = Some(bad.map_or(i, |b| b.min(i)));
 }
 
-/// Add the wall terms of particle i (velocities `v`, `w`) to its sums `f`, `t`: its
-/// facets' when `facets` (else their histories are zero), its meshes'.
+/// Add the wall terms of particle i (position `x`, velocities `v`, `w`) to its sums `f`,
+/// `t`: its facets' when `facets` (else their histories are zero), its meshes'.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn wall_terms<const T: bool, const R: bool>(
     c: &Pass,
     k: &Consts,
     i: usize,
-    (v, w): (&Vec3, &Vec3),
+    (x, v, w): (Vec3, &Vec3, &Vec3),
     (f, t): (&mut Vec3, &mut Vec3),
     (row, mesh_row): (&mut [Vec3], &mut [MeshSlot]),
     facets: bool,
     worst: &mut Worst,
 ) {
-    let (x, dt) = (&k.x[i], c.plan.dt);
+    let (x, dt) = (&x, c.plan.dt);
     let (r, tpl, inv_i) = shape(c.plan.uniform_sphere, k, i);
     for fr in if facets { c.facets } else { &[] } {
         let h = &mut row[fr.slot];

@@ -57,14 +57,14 @@ pub fn initial(
 }
 
 /// Positions, velocities, angular velocities and build positions of a chunk.
-type Moving<'a> = (
+pub type Moving<'a> = (
     &'a mut [Vec3],
     &'a mut [Vec3],
     &'a mut [Vec3],
     &'a mut [Vec3],
 );
 /// Forces, torques and masses of the same chunk.
-type Pushes<'a> = (&'a [Vec3], &'a [Vec3], Masses<'a>);
+pub type Pushes<'a> = (&'a [Vec3], &'a [Vec3], Masses<'a>);
 
 /// Masses, inverse masses and inverse inertias: per particle, or one for all (one sphere
 /// size).
@@ -114,9 +114,15 @@ impl<'a> Masses<'a> {
     }
 }
 
-/// [`initial`] over one chunk: (largest squared displacement, particles outside).
+/// [`initial`] over one chunk: (largest squared displacement, particles outside). The
+/// zoned force pass also runs it on its chunks when it drifts ahead (`forces.rs`).
 #[inline(always)]
-fn drift(m: Moving, k: Pushes, bounds: (&Aabb, &Periodic), steps: (Real, Real)) -> (Real, usize) {
+pub fn drift(
+    m: Moving,
+    k: Pushes,
+    bounds: (&Aabb, &Periodic),
+    steps: (Real, Real),
+) -> (Real, usize) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, checked above.

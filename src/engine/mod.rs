@@ -91,6 +91,9 @@ pub struct Engine<'a> {
     need_rebuild: bool,
     /// Forces in `state.f` belong to the current positions (false after an insertion).
     forces_valid: bool,
+    /// After a step that drifted ahead ([`Engine::step_ahead`]): what the next step's drift
+    /// found (largest squared displacement since the build, particles outside).
+    drifted: Option<(Real, usize)>,
     steps: u64,
     next_id: u64,
     lost: u64,
@@ -154,6 +157,7 @@ impl<'a> Engine<'a> {
             x_build: Vec::new(),
             need_rebuild: true,
             forces_valid: false,
+            drifted: None,
             steps: 0,
             next_id: 0,
             lost: 0,
@@ -197,6 +201,7 @@ impl<'a> Engine<'a> {
     /// In a clump scene it is a body of template `template` with the identity orientation
     /// (and the id is the body's).
     pub fn add_particle(&mut self, template: TemplateId, mut x: Vec3, v: Vec3, w: Vec3) -> u64 {
+        debug_assert!(!self.is_ahead(), "a particle added after a step ahead");
         if self.plan.clumps {
             return self.add_body(template, x, crate::math::Quat::identity(), v, w);
         }
@@ -256,6 +261,7 @@ impl<'a> Engine<'a> {
     /// next step (as LIGGGHTS's setup at a `run`), so that its first half kick has it; the
     /// same vector changes nothing.
     pub fn set_gravity(&mut self, g: Vec3) {
+        debug_assert!(!self.is_ahead(), "the next step's kick has the old gravity");
         if g != self.gravity {
             self.gravity = g;
             self.forces_valid = false;
@@ -270,6 +276,10 @@ impl<'a> Engine<'a> {
     pub fn time(&self) -> Real {
         self.steps as Real * self.plan.dt
     }
+    /// [`Engine::time`] after the next step.
+    pub fn time_after_step(&self) -> Real {
+        (self.steps + 1) as Real * self.plan.dt
+    }
     pub fn steps(&self) -> u64 {
         self.steps
     }
@@ -280,6 +290,7 @@ impl<'a> Engine<'a> {
 
     /// Translational + rotational kinetic energy, J.
     pub fn kinetic_energy(&self) -> Real {
+        debug_assert!(!self.is_ahead(), "the state is read half a step ahead");
         if self.plan.clumps {
             return self.bodies.kinetic_energy();
         }

@@ -18,33 +18,61 @@ pub const REORDER_FROM: usize = super::neighbor::ZONED_FROM;
 
 impl Engine<'_> {
     /// Advance one time step.
-    // The error type is the project's `Diagnostic` by contract; it is built only on failure.
     pub fn step(&mut self) -> Result<(), Diagnostic> {
+        self.step_then(false)
+    }
+
+    /// Advance one time step that another step will follow before anything reads the state
+    /// or changes the scene. The zoned force pass run in parallel (spheres) then also makes
+    /// the next step's first half kick and drift of each chunk it finishes, while the chunk
+    /// is in cache: one fork of the threads and one sweep over the particles less per step,
+    /// the same bits. (The sequential pass does not: drifting behind its finish cost more
+    /// than its separate sweep, benches/README.md.) After such a step the state is half a
+    /// step ahead ([`Engine::is_ahead`]): positions at the next step, velocities at its
+    /// middle.
+    pub fn step_ahead(&mut self) -> Result<(), Diagnostic> {
+        self.step_then(true)
+    }
+
+    /// Whether the last step drifted ahead ([`Engine::step_ahead`]).
+    pub fn is_ahead(&self) -> bool {
+        self.drifted.is_some()
+    }
+
+    // The error type is the project's `Diagnostic` by contract; it is built only on failure.
+    fn step_then(&mut self, ahead: bool) -> Result<(), Diagnostic> {
         // LIGGGHTS's order (Verlet::run with nve/sphere, pair gran, wall/gran, gravity):
         // initial_integrate -> neighbour check/rebuild -> force clear -> pair -> walls ->
         // gravity -> final_integrate (here fused into the force pass for spheres). Like
         // LIGGGHTS's setup(), forces are first evaluated (without advancing contact history)
         // when particles were added.
         if !self.forces_valid {
-            self.forces(0.0, false, true, self.time(), self.time())?;
+            debug_assert!(!self.is_ahead(), "the scene changed after a step ahead");
+            self.forces(0.0, false, true, self.time(), self.time(), false)?;
             self.forces_valid = true;
         }
         let dt = self.plan.dt;
         let t = Instant::now();
         let (ml, par) = min_len(self.state.len(), PAR_PARTICLES);
-        self.counters.parallel_passes += par as u64;
-        let (disp2, out) = if self.plan.clumps {
-            (self.bodies).initial(&mut self.state, &self.x_build, &self.removal, &self.per, dt)
-        } else {
-            integrate::initial(
-                &mut self.state,
-                &mut self.x_build,
-                &self.removal,
-                &self.per,
-                dt,
-                ml,
-                self.plan.uniform_sphere,
-            )
+        let (disp2, out) = match self.drifted.take() {
+            Some(drifted) => drifted,
+            None => {
+                self.counters.parallel_passes += par as u64;
+                if self.plan.clumps {
+                    let s = &mut self.state;
+                    (self.bodies).initial(s, &self.x_build, &self.removal, &self.per, dt)
+                } else {
+                    integrate::initial(
+                        &mut self.state,
+                        &mut self.x_build,
+                        &self.removal,
+                        &self.per,
+                        dt,
+                        ml,
+                        self.plan.uniform_sphere,
+                    )
+                }
+            }
         };
         self.counters.integrate += t.elapsed();
         let half_skin = 0.5 * self.scene.skin;
@@ -54,7 +82,8 @@ impl Engine<'_> {
             self.rebuild(None);
         }
         let kick = !self.plan.clumps;
-        let mut bad = self.forces(dt, kick, false, self.time() + dt, self.time() + 0.5 * dt)?;
+        let (t1, v_time) = (self.time() + dt, self.time() + 0.5 * dt);
+        let mut bad = self.forces(dt, kick, false, t1, v_time, ahead && kick)?;
         if self.plan.clumps {
             let t = Instant::now();
             bad = (self.bodies).final_(&mut self.state, dt, guard::MAX_SPEED);
@@ -213,6 +242,7 @@ impl Engine<'_> {
         at_setup: bool,
         time: Real,
         v_time: Real,
+        ahead: bool,
     ) -> Result<Option<usize>, Diagnostic> {
         if self.need_rebuild {
             self.rebuild(None);
@@ -235,6 +265,7 @@ impl Engine<'_> {
             has_mesh: self.has_mesh,
             hist_dt,
             kick,
+            ahead: ahead.then_some(&self.removal),
         };
         let arrays = Arrays {
             state: &mut self.state,
@@ -244,6 +275,7 @@ impl Engine<'_> {
             wall_touch: &mut self.wall_touch,
             cross: &mut self.cross_forces,
             batches: &mut self.batches,
+            x_build: &mut self.x_build,
         };
         let o = match (self.plan.tangential, self.plan.rolling, self.per.any) {
             (false, false, false) => forces::run::<false, false, false>(&pass, arrays),
@@ -256,6 +288,7 @@ impl Engine<'_> {
             (true, true, true) => forces::run::<true, true, true>(&pass, arrays),
         };
         self.counters.parallel_passes += 2 * o.parallel as u64;
+        self.drifted = o.drifted;
         self.counters.forces += t.elapsed();
         if self.plan.clumps {
             let t = Instant::now();

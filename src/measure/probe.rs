@@ -25,13 +25,18 @@ impl Schedule {
     }
     /// Due at time `t` (within half a step)? Then advance past `t`.
     pub fn due(&mut self, t: Real, dt: Real) -> bool {
-        if t + 0.5 * dt < self.next {
+        if !self.due_at(t, dt) {
             return false;
         }
         while self.next <= t + 0.5 * dt {
             self.next += self.every;
         }
         true
+    }
+
+    /// Whether it would be due at time `t`, without advancing.
+    pub fn due_at(&self, t: Real, dt: Real) -> bool {
+        t + 0.5 * dt >= self.next
     }
 }
 
@@ -102,6 +107,12 @@ impl Probe {
             base_mass: None,
             peak: 0.0,
         }
+    }
+
+    /// Whether [`Probe::observe`] reads the particles at time `t`: when a sample is due, and
+    /// at every step for the rebound watch.
+    pub fn reads_at(&self, t: Real, dt: Real) -> bool {
+        self.kind == MeasureKind::Rebound || self.schedule.as_ref().is_some_and(|s| s.due_at(t, dt))
     }
 
     /// Called after every step (and once before the first): samples when due.

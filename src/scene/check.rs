@@ -502,9 +502,16 @@ fn force_pass(spheres: usize, clumps: bool) -> String {
                 100.0 * CROSS_SHARE
             ),
         };
+        // Clump scenes drift their bodies in the bodies' own pass.
+        let ahead = if clumps {
+            ""
+        } else {
+            "; in parallel, where no output is due after a step, the finishing chunks also \
+             make the next step's first half kick and drift while they are in cache"
+        };
         format!(
             "zoned: {order}; {zones} run in parallel with --threads > 1, else one \
-             sequential pass, the same numbers either way ({finish})"
+             sequential pass, the same numbers either way ({finish}){ahead}"
         )
     }
 }
