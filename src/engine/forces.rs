@@ -432,28 +432,6 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
     }
 }
 
-/// The next step's first half kick and drift (`integrate::drift`) of the particles from
-/// `i0` on in these slices: (largest squared displacement, particles outside `removal`).
-fn drift_range(
-    c: &Pass,
-    k: &Consts,
-    (x, v, w): (&mut [Vec3], &mut [Vec3], &mut [Vec3]),
-    x_build: &mut [Vec3],
-    (f, t): (&[Vec3], &[Vec3]),
-    removal: &Aabb,
-    i0: usize,
-) -> (Real, usize) {
-    let masses = (k.mass, k.inv_mass, k.inv_inertia);
-    let inv = integrate::Masses::of(c.plan.uniform_sphere, masses, i0..i0 + x.len());
-    let dt = c.plan.dt;
-    integrate::drift(
-        (x, v, w, x_build),
-        (f, t, inv),
-        (removal, c.per),
-        (0.5 * dt, dt),
-    )
-}
-
 /// The first `n` kept batches, empty, made for this plan's constants where missing (lanes
 /// left from a previous pass are overwritten before they are read).
 fn batches<'b>(c: &Pass, kept: &'b mut Vec<Batch>, n: usize) -> &'b mut [Batch] {
@@ -592,8 +570,11 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
             let drifted = ahead
                 .filter(|_| fin.bad.is_none() && fin.walls.ratio <= guard::MAX_OVERLAP)
                 .map(|removal| {
-                    let moving = (rows.x, rows.v, rows.w);
-                    drift_range(c, &k, moving, xb, (rows.f, rows.t), removal, i0)
+                    let masses = (k.mass, k.inv_mass, k.inv_inertia);
+                    let inv = integrate::Masses::of(c.plan.uniform_sphere, masses, i0..i0 + n);
+                    let moving = (rows.x, rows.v, rows.w, xb);
+                    let bounds = (removal, c.per);
+                    integrate::drift(moving, (rows.f, rows.t, inv), bounds, c.plan.dt)
                 });
             (fin.walls, fin.bad, drifted)
         })

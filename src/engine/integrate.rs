@@ -24,7 +24,6 @@ pub fn initial(
     chunk: usize,
     one: Option<OneSize>,
 ) -> (Real, usize) {
-    let h = 0.5 * dt;
     let State {
         x,
         v,
@@ -50,8 +49,12 @@ pub fn initial(
         .map(|(b, (x, v, w, xb))| {
             let r = b * chunk..b * chunk + x.len();
             let inv = Masses::of(one, masses, r.clone());
-            let own = (&f[r.clone()], &torque[r], inv);
-            drift((x, v, w, xb), own, (removal, per), (h, dt))
+            drift(
+                (x, v, w, xb),
+                (&f[r.clone()], &torque[r], inv),
+                (removal, per),
+                dt,
+            )
         })
         .reduce(|| (0.0, 0), |a, b| (a.0.max(b.0), a.1 + b.1))
 }
@@ -117,12 +120,8 @@ impl<'a> Masses<'a> {
 /// [`initial`] over one chunk: (largest squared displacement, particles outside). The
 /// zoned force pass also runs it on its chunks when it drifts ahead (`forces.rs`).
 #[inline(always)]
-pub fn drift(
-    m: Moving,
-    k: Pushes,
-    bounds: (&Aabb, &Periodic),
-    steps: (Real, Real),
-) -> (Real, usize) {
+pub fn drift(m: Moving, k: Pushes, bounds: (&Aabb, &Periodic), dt: Real) -> (Real, usize) {
+    let steps = (0.5 * dt, dt);
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, checked above.
@@ -448,7 +447,7 @@ mod tests {
             let r = if plain {
                 drift_plain(m, k, (&domain, &per), steps)
             } else {
-                drift(m, k, (&domain, &per), steps)
+                drift(m, k, (&domain, &per), 1e-4)
             };
             let bits = |a: &[Vec3]| {
                 a.iter()
@@ -501,7 +500,7 @@ mod tests {
                     (&mut x, &mut v, &mut w, &mut xb),
                     (&z, &z, Masses::One(1.0, 1.0, 1.0)),
                     (&domain, &per),
-                    (0.5, 1.0),
+                    1.0,
                 );
                 assert_eq!(
                     got,
