@@ -585,7 +585,7 @@ fn parallel<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) ->
                     (Some(x), Some(y)) => Some(x.min(y)),
                     (x, y) => x.or(y),
                 };
-                let drifted = da.zip(db).map(|(a, b)| (a.0.max(b.0), a.1 + b.1));
+                let drifted = da.zip(db).map(|(a, b)| integrate::join(a, b));
                 (Worst::merge(wa, wb), bad, drifted)
             },
         );
@@ -828,12 +828,12 @@ fn wall_terms<const T: bool, const R: bool>(
     facets: bool,
     worst: &mut Worst,
 ) {
-    let (x, dt) = (&x, c.plan.dt);
+    let dt = c.plan.dt;
     let (r, tpl, inv_i) = shape(c.plan.uniform_sphere, k, i);
     for fr in if facets { c.facets } else { &[] } {
         let h = &mut row[fr.slot];
         let wall = &c.walls[fr.wall];
-        let (d, nrm) = wall.facet_of(fr, *x);
+        let (d, nrm) = wall.facet_of(fr, x);
         if d >= r {
             *h = Vec3::zeros();
             continue;
@@ -843,15 +843,15 @@ fn wall_terms<const T: bool, const R: bool>(
         let Some(p) = c.plan.wall(tpl, fr.wall) else {
             continue;
         };
-        let body = (*x, *v, *w, r, inv_i);
+        let body = (x, *v, *w, r, inv_i);
         let (fw, tw) = walls::wall_contact::<T, R>(p, wall, (d, nrm), body, h, c.hist_dt, dt);
         *f += fw;
         *t += tw;
         worst.add(r - d, 2.0 * r, i);
     }
     if c.has_mesh {
-        let body = (*x, *v, *w, r, inv_i);
-        walls::mesh_pass(c.walls, c.plan, tpl, *x, r, mesh_row, |_, p, wall, m, h| {
+        let body = (x, *v, *w, r, inv_i);
+        walls::mesh_pass(c.walls, c.plan, tpl, x, r, mesh_row, |_, p, wall, m, h| {
             let contact = (r - m.overlap, m.normal);
             let (fw, tw) = walls::wall_contact::<T, R>(p, wall, contact, body, h, c.hist_dt, dt);
             *f += fw;

@@ -56,7 +56,13 @@ pub fn initial(
                 dt,
             )
         })
-        .reduce(|| (0.0, 0), |a, b| (a.0.max(b.0), a.1 + b.1))
+        .reduce(|| (0.0, 0), join)
+}
+
+/// Two chunks' drift results as one: the larger displacement (`max` ignores a NaN, as
+/// the drift's own reduction does), the particles outside summed.
+pub fn join(a: (Real, usize), b: (Real, usize)) -> (Real, usize) {
+    (a.0.max(b.0), a.1 + b.1)
 }
 
 /// Positions, velocities, angular velocities and build positions of a chunk.
