@@ -25,6 +25,13 @@ pub const ZONES: usize = 4;
 /// bed, 16 cells across, ran 3-8 % faster at one thread in two zones (6 % of its slots
 /// crossing) than in four (12 %); a 20,000 bed's four zones (5.5 %) ran level with two.
 pub const CROSS_SHARE: f64 = 0.1;
+/// The neighbour grid's cells are sized by the smallest particle's reach (r_min + r_max +
+/// skin) where that is at most this share of the largest pair's cutoff (2 r_max + skin),
+/// else by that cutoff. The finer cells pay where the sizes differ widely: on a settled bed
+/// of 2.5/7/10 mm (0.65 of the cutoff) the lists took 26 % less time to build; on one of
+/// 5/7/10 mm (0.77), whose large particles then visit up to 64 mostly needless cells, 10 %
+/// more.
+const FINE_CELLS: Real = 0.7;
 /// A slot's share of the force pass's work, in units of a particle's own (see
 /// `split_zones`).
 const SLOT_WORK: u64 = 6;
@@ -76,6 +83,8 @@ pub struct NeighborList {
 }
 
 struct Grid {
+    /// r_max + skin: a particle's reach is its radius plus this (see [`Grid::reach`]).
+    reach0: Real,
     lo: Vec3,
     /// Inverse cell size per axis.
     inv: Vec3,
@@ -89,6 +98,11 @@ struct Grid {
 }
 
 impl Grid {
+    /// How far a particle of radius `r` meets partners: r + r_max + skin, a little more
+    /// (1e-9 of it) so that rounding in the cells' gaps never skips one.
+    fn reach(&self, r: Real) -> Real {
+        (r + self.reach0) * (1.0 + 1e-9)
+    }
     fn coords(&self, x: Vec3) -> [usize; 3] {
         let mut c = [0; 3];
         for a in 0..3 {
@@ -109,38 +123,73 @@ impl Grid {
         c[a0] = cell / (d[a2] * d[a1]);
         c
     }
-    /// The cells at -1, 0, +1 around coordinate `c` along axis `a` (wrapped on periodic
-    /// axes, where there are at least three distinct ones), and how many there are.
-    fn around(&self, a: usize, c: usize) -> ([usize; 3], usize) {
-        let d = self.dims[a];
-        if self.periodic[a] {
-            ([(c + d - 1) % d, c, (c + 1) % d], 3)
-        } else {
-            let mut out = [0; 3];
-            let mut k = 0;
-            for x in c.saturating_sub(1)..(c + 2).min(d) {
-                out[k] = x;
-                k += 1;
+    /// The cells along axis `a` holding points within `reach` of the coordinate `xa` (in
+    /// cell `c`), each with the square of its gap to `xa` (0 for `c` itself): at most five,
+    /// as no reach spans two cell widths (see `bin`). On a periodic axis with fewer distinct
+    /// cells than the span, each of them once with no gap (the wrap would visit one twice).
+    fn span(&self, a: usize, c: usize, xa: Real, reach: Real) -> ([(usize, Real); 5], usize) {
+        let (d, inv) = (self.dims[a] as isize, self.inv[a]);
+        // Where xa sits in its cell, in cell widths: [0, 1), up to 2 in the last cell of an
+        // open axis (it absorbs the remainder). `as` saturates (NaN -> 0), and the clamps
+        // keep a position that is not finite to its own cell and neighbours.
+        let u = (xa - self.lo[a]) * inv - c as Real;
+        let r = reach * inv;
+        let lo = ((u - r).floor() as isize).clamp(-2, 0);
+        let hi = ((u + r).floor() as isize).clamp(0, 2);
+        let mut out = [(0, 0.0); 5];
+        let mut n = 0;
+        if self.periodic[a] && hi - lo + 1 > d {
+            for (cell, o) in out.iter_mut().enumerate().take(d as usize) {
+                *o = (cell, 0.0);
             }
-            (out, k)
+            return (out, d as usize);
         }
+        for o in lo..=hi {
+            let cell = c as isize + o;
+            let cell = match self.periodic[a] {
+                true => cell.rem_euclid(d),
+                false if cell < 0 || cell >= d => continue,
+                false => cell,
+            };
+            // Cells between c and c + o are whole widths (only the last may be wider).
+            let gap = match o {
+                0 => 0.0,
+                o if o > 0 => (o as Real - u) / inv,
+                o => (u - (o + 1) as Real) / inv,
+            };
+            out[n] = (cell as usize, gap * gap);
+            n += 1;
+        }
+        (out, n)
     }
 
-    /// The positions in cell order after `k` in its own cell `c`, then those of the later of
-    /// c's 27 cells, as ranges (cells adjacent in index joined into one), to `f`.
+    /// The positions in cell order after `k` in its own cell `c`, then those of the later
+    /// cells within `reach` of `x` (the particle at `k`), as ranges (cells adjacent in index
+    /// joined into one), to `f`. A cell whose nearest point is `reach` or farther from `x`
+    /// is skipped.
     #[inline(always)]
-    fn later(&self, cell_start: &[u32], c: usize, k: usize, mut f: impl FnMut(Range<usize>)) {
+    fn later(
+        &self,
+        cell_start: &[u32],
+        (c, k): (usize, usize),
+        (x, reach): (Vec3, Real),
+        mut f: impl FnMut(Range<usize>),
+    ) {
         let at = self.coords_of(c);
-        // The 27 cells in index order, the fastest axis innermost (stride 1).
+        // The cells in index order, the fastest axis innermost (stride 1).
         let [a0, a1, a2] = self.axes;
-        let (s0, n0) = self.around(a0, at[a0]);
-        let (s1, n1) = self.around(a1, at[a1]);
-        let (s2, n2) = self.around(a2, at[a2]);
+        let (s0, n0) = self.span(a0, at[a0], x[a0], reach);
+        let (s1, n1) = self.span(a1, at[a1], x[a1], reach);
+        let (s2, n2) = self.span(a2, at[a2], x[a2], reach);
+        let reach2 = reach * reach;
         let mut run = 0..0;
-        for &u in &s0[..n0] {
-            for &v in &s1[..n1] {
-                for &w in &s2[..n2] {
+        for &(u, gu) in &s0[..n0] {
+            for &(v, gv) in &s1[..n1] {
+                for &(w, gw) in &s2[..n2] {
                     let cell = u * self.stride[a0] + v * self.stride[a1] + w;
+                    if gu + gv + gw >= reach2 {
+                        continue;
+                    }
                     let from = match cell.cmp(&c) {
                         std::cmp::Ordering::Less => continue,
                         std::cmp::Ordering::Equal => k + 1,
@@ -187,8 +236,9 @@ impl NeighborList {
         let grid = &grid;
         let (cell_start, in_cell, cell_of) = (&self.cell_start, &self.in_cell, &self.cell_of);
         // Each particle, taken in cell order, meets its own cell's later particles and the
-        // later of its 27 cells, whose particles are ranges of positions in that order: each
-        // pair once. In a scene kept in cell order (large sphere scenes, reordered before
+        // later cells within its reach, whose particles are ranges of positions in that
+        // order: each pair once, from the particle earlier in that order, whose reach covers
+        // every partner. In a scene kept in cell order (large sphere scenes, reordered before
         // each build) positions are indices, and the pairs come in rows; else they are sorted
         // into rows after.
         let in_order = cell_of.windows(2).all(|w| w[0] <= w[1]);
@@ -210,7 +260,8 @@ impl NeighborList {
             for k in b * BLOCK..((b + 1) * BLOCK).min(n) {
                 let i = in_cell[k] as usize;
                 let s = js.len();
-                grid.later(cell_start, cell_of[i] as usize, k, |run| {
+                let near = (x[i], grid.reach(r[i]));
+                grid.later(cell_start, (cell_of[i] as usize, k), near, |run| {
                     match (in_order, by_four) {
                         (true, true) => near_range(&p, i, run, &mut js),
                         (true, false) => run.for_each(|j| p.test(i, j, &mut js)),
@@ -257,9 +308,12 @@ impl NeighborList {
         self.zone(n);
     }
 
-    /// Counting sort of the particles into cells of size >= 2 r_max + skin. Along periodic
-    /// axes the grid spans the period in a whole number (>= 3, see `periodic::check`) of
-    /// cells.
+    /// Counting sort of the particles into cells of the largest pair's cutoff, 2 r_max +
+    /// skin, or in a wide mixture ([`FINE_CELLS`]) of the smallest particle's reach, r_min +
+    /// r_max + skin, so that the small particles, most of its particles, meet the 27 cells
+    /// around their own and test far fewer candidates; the large ones then reach up to two
+    /// cells out (the cells are kept wider than half the largest cutoff). Along periodic axes
+    /// the grid spans the period in a whole number (>= 3, see `periodic::check`) of cells.
     fn bin(&mut self, x: &[Vec3], r: &[Real], skin: Real, per: &Periodic) -> Grid {
         let n = x.len();
         let (mut lo, mut hi) = (
@@ -274,15 +328,24 @@ impl NeighborList {
             lo = Vec3::zeros();
             hi = Vec3::zeros();
         }
-        let rmax = r.iter().copied().fold(0.0, Real::max);
-        let cell0 = (2.0 * rmax + skin).max(Real::MIN_POSITIVE);
+        let (rmin, rmax) = (r.iter()).fold((Real::INFINITY, 0.0), |(lo, hi), &r| {
+            (Real::min(lo, r), Real::max(hi, r))
+        });
+        let rmin = if n == 0 { 0.0 } else { rmin };
+        let pair_max = 2.0 * rmax + skin;
+        let fine = rmin + rmax + skin;
+        let cell0 = match fine <= FINE_CELLS * pair_max {
+            true => fine.max(0.5 * pair_max * (1.0 + 1e-6)),
+            false => pair_max,
+        }
+        .max(Real::MIN_POSITIVE);
         for a in 0..3 {
             if per.axes[a] {
                 lo[a] = per.lo[a];
                 hi[a] = per.hi[a];
                 assert!(
-                    per.len[a] >= super::periodic::MIN_CELLS as Real * cell0,
-                    "periodic period {} m along axis {a} is shorter than {} cells of {cell0} m \
+                    per.len[a] >= super::periodic::MIN_CELLS as Real * pair_max,
+                    "periodic period {} m along axis {a} is shorter than {} cells of {pair_max} m \
                      (periodic::check should have refused the scene)",
                     per.len[a],
                     super::periodic::MIN_CELLS
@@ -293,7 +356,11 @@ impl NeighborList {
         let mut cell = cell0;
         // Sparse scenes (a few particles spread wide) would need huge grids: grow the cells
         // until there are at most a few per particle (never below 3 along a period, which
-        // ends the loop: 27 cells always fit).
+        // ends the loop: 27 cells always fit). Finer cells ([`FINE_CELLS`]) at most one per
+        // particle: where they stay mostly empty, the large particles' wider spans visit more
+        // cells than they save candidates (a landing 5/7/10 mm bed in finer cells built its
+        // lists in 6.8 ms with up to four cells per particle, 5.6 ms with one).
+        let per_particle = if cell0 < pair_max { 1 } else { 4 };
         let dims = loop {
             let d = [0, 1, 2].map(|a| {
                 let k = ((ext[a] / cell) as usize).clamp(1, 1 << 20);
@@ -303,7 +370,7 @@ impl NeighborList {
                     k
                 }
             });
-            if d[0] * d[1] * d[2] <= 4 * n + 64 {
+            if d[0] * d[1] * d[2] <= per_particle * n + 64 {
                 break d;
             }
             cell *= 1.5;
@@ -324,6 +391,7 @@ impl NeighborList {
         stride[a1] = dims[a2];
         stride[a0] = dims[a2] * dims[a1];
         let grid = Grid {
+            reach0: rmax + skin,
             lo,
             inv,
             dims,
@@ -344,8 +412,8 @@ impl NeighborList {
         grid
     }
 
-    /// The points `x` in the order of the grid's cells (`order[k]` = index into `x`; the
-    /// largest of `r` sizes the cells, 2 r_max + skin), the axis with the most cells
+    /// The points `x` in the order of the grid's cells (`order[k]` = index into `x`; `r`
+    /// sizes the cells, see `bin`), the axis with the most cells
     /// varying slowest: zones of consecutive indices are then slabs across the longest
     /// extent, the thickest for a given particle count, so the fewest pairs cross between
     /// zones.
@@ -627,57 +695,103 @@ mod tests {
         )
     }
 
+    /// Periodic mixtures against all pairs: sizes 4-14 mm (the largest particles reach two
+    /// cells), and 1-6 mm in a period of four cells along x (the large particles' span holds
+    /// all four, each visited once); a quarter of each at either end of the range.
     #[test]
     fn periodic_lists_match_brute_force_minimum_images() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
         let n = 2000;
-        let per = Periodic::from_domain(
-            crate::scene::Aabb {
-                lo: Vec3::new(-0.2, 0.0, 0.0),
-                hi: Vec3::new(0.3, 0.4, 0.05),
-            },
-            [true, true, false],
-        );
-        let x: Vec<Vec3> = (0..n)
-            .map(|_| {
-                Vec3::new(
-                    -0.2 + 0.5 * rng.random::<Real>(),
-                    0.4 * rng.random::<Real>(),
-                    0.05 * rng.random::<Real>(),
-                )
-            })
-            .collect();
-        let r: Vec<Real> = (0..n)
-            .map(|_| 0.004 + 0.01 * rng.random::<Real>())
-            .collect();
-        let skin = 0.002;
-        let mut nl = NeighborList::default();
-        // In random order (the pairs sorted into rows after), then in cell order (rows as
-        // found).
-        let order = nl.cell_order(&x, &r, skin, &per);
-        let sorted = (order.iter().map(|&k| x[k as usize]).collect::<Vec<_>>())
-            .into_iter()
-            .zip(order.iter().map(|&k| r[k as usize]))
-            .unzip();
-        for (in_order, (x, r)) in [(false, (x, r)), (true, sorted)] {
-            nl.rebuild(&x, &r, &vec![0; n], &plan(), skin, None, &per, None);
-            assert_eq!(nl.cell_of.is_sorted(), in_order);
-            let mut expected = Vec::new();
-            for i in 0..n {
-                for j in i + 1..n {
-                    if per.image(x[i] - x[j]).norm() < r[i] + r[j] + skin {
-                        expected.push((i as u32, j as u32));
+        let cases = [
+            (
+                Vec3::new(-0.2, 0.0, 0.0),
+                Vec3::new(0.3, 0.4, 0.05),
+                0.004,
+                0.014,
+                0.002,
+            ),
+            (
+                Vec3::new(0.0, 0.0, 0.0),
+                Vec3::new(0.0395, 0.12, 0.1),
+                0.001,
+                0.006,
+                0.001,
+            ),
+        ];
+        for (lo, hi, r0, r1, skin) in cases {
+            let per = Periodic::from_domain(crate::scene::Aabb { lo, hi }, [true, true, false]);
+            let ext = hi - lo;
+            let x: Vec<Vec3> = (0..n)
+                .map(|_| lo + Vec3::from_fn(|a, _| ext[a] * rng.random::<Real>()))
+                .collect();
+            // Half at the extremes: many pairs of the largest at their cutoff.
+            let r: Vec<Real> = (0..n)
+                .map(|i| match i % 4 {
+                    0 => r0,
+                    1 => r1,
+                    _ => r0 + (r1 - r0) * rng.random::<Real>(),
+                })
+                .collect();
+            let mut nl = NeighborList::default();
+            // In random order (the pairs sorted into rows after), then in cell order (rows as
+            // found).
+            let order = nl.cell_order(&x, &r, skin, &per);
+            let sorted = (order.iter().map(|&k| x[k as usize]).collect::<Vec<_>>())
+                .into_iter()
+                .zip(order.iter().map(|&k| r[k as usize]))
+                .unzip();
+            for (in_order, (x, r)) in [(false, (x, r)), (true, sorted)] {
+                nl.rebuild(&x, &r, &vec![0; n], &plan(), skin, None, &per, None);
+                assert_eq!(nl.cell_of.is_sorted(), in_order);
+                let mut expected = Vec::new();
+                for i in 0..n {
+                    for j in i + 1..n {
+                        if per.image(x[i] - x[j]).norm() < r[i] + r[j] + skin {
+                            expected.push((i as u32, j as u32));
+                        }
                     }
                 }
+                let got: Vec<(u32, u32)> =
+                    nl.pi.iter().copied().zip(nl.pj.iter().copied()).collect();
+                let across = expected
+                    .iter()
+                    .filter(|&&(i, j)| (x[i as usize] - x[j as usize]).norm() > 0.5 * ext.x)
+                    .count();
+                assert!(across > 10, "only {across} pairs across the boundary");
+                assert_eq!(got, expected, "in cell order: {in_order}, sizes {r0}-{r1}");
             }
-            let got: Vec<(u32, u32)> = nl.pi.iter().copied().zip(nl.pj.iter().copied()).collect();
-            let across = expected
-                .iter()
-                .filter(|&&(i, j)| (x[i as usize] - x[j as usize]).norm() > 0.05)
-                .count();
-            assert!(across > 10, "only {across} pairs across the boundary");
-            assert_eq!(got, expected, "in cell order: {in_order}");
         }
+    }
+
+    /// A span wider than a short period (a reach a hair over a width, from a cell's edge)
+    /// visits each of its cells once; on an open axis it stops at the grid's ends, and the
+    /// gaps are the distances to the cells' near faces.
+    #[test]
+    fn spans_visit_each_cell_once_with_its_gap() {
+        let bin = |per: &Periodic| {
+            let x = [Vec3::zeros(), Vec3::new(0.03, 0.03, 0.03)];
+            NeighborList::default().bin(&x, &[0.005; 2], 0.003, per)
+        };
+        let per = Periodic::from_domain(
+            crate::scene::Aabb {
+                lo: Vec3::zeros(),
+                hi: Vec3::repeat(0.0391),
+            },
+            [true; 3],
+        );
+        let grid = bin(&per);
+        assert_eq!(grid.dims, [3; 3]);
+        let (cells, n) = grid.span(0, 0, 0.0, 0.0131);
+        assert_eq!(&cells[..n], &[(0, 0.0), (1, 0.0), (2, 0.0)]);
+        let grid = bin(&open());
+        assert_eq!(grid.dims, [2; 3]);
+        // Cells 13 mm wide; 4 mm into cell 1 with a reach of 10 mm: cell 0 at 4 mm, no
+        // cell 2.
+        let (cells, n) = grid.span(0, 1, 0.017, 0.01);
+        assert_eq!(n, 2);
+        assert_eq!(cells[1], (1, 0.0));
+        assert_eq!(cells[0].0, 0);
+        assert!((cells[0].1 - 0.004 * 0.004).abs() < 1e-15, "{cells:?}");
     }
 
     #[test]

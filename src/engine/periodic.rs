@@ -5,8 +5,10 @@ use crate::deck::Diagnostic;
 use crate::math::{Lane, Real, Vec3};
 use crate::scene::{Aabb, Scene};
 
-/// Number of neighbour cells a period must hold: with three or more, the cells at -1, 0
-/// and +1 around any cell are distinct, so no pair is found twice through the wrap.
+/// How many cutoffs of the largest pair (2 r_max + skin) a period must hold: then a pair
+/// within its cutoff has one nearest image, and the neighbour grid's cells within any
+/// particle's reach are distinct along the period, so no pair is found twice through the
+/// wrap.
 pub const MIN_CELLS: usize = 3;
 
 /// The periodic axes of a scene, as the kernels use them.
