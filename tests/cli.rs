@@ -289,3 +289,41 @@ fn check_names_the_one_size_kernels_only_for_one_sphere_template() {
     assert_eq!(note("decks/bench/mix.deck"), per);
     assert_eq!(note("decks/bench/clumps.deck"), per);
 }
+
+/// `check` names where the pair kernel takes its constants: sizes of one material share
+/// one law but gamma_n and k_t; a second material with another friction has them per
+/// template pair.
+#[test]
+fn check_names_the_pair_constants_a_mixture_shares() {
+    let dir = tmp("pair_constants");
+    let deck = "domain 0 0.05 0 0.05 0 0.1
+material pom   density 1430 kg/m3 youngs 2.84 GPa poisson 0.35
+material steel density 7850 kg/m3 youngs 200 GPa poisson 0.3
+contact pom pom     kn 1e5 N/m en 0.87 mu 0.24
+contact pom steel   kn 1e5 N/m en 0.87 mu 0.3
+contact steel steel kn 1e5 N/m en 0.87 mu 0.24
+template a sphere diameter 5 mm material pom
+template b sphere diameter 7 mm material MATERIAL
+insert bed pack region box 0 0.05 0 0.05 0 0.1 template a fraction 0.5 template b fraction 0.5 count 100
+timestep 1e-6 s
+run 1e-5 s
+";
+    for (material, note) in [
+        (
+            "pom",
+            "pair constants: one law for every template pair but gamma_n and k_t",
+        ),
+        ("steel", "pair constants: per template pair"),
+    ] {
+        let path = dir.join(format!("{material}.deck"));
+        std::fs::write(&path, deck.replace("MATERIAL", material)).unwrap();
+        let out = demdeck().arg("check").arg(&path).output().unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(text.contains(note), "{material}: {text}");
+    }
+}

@@ -437,7 +437,8 @@ fn sequential<const T: bool, const R: bool, const P: bool>(c: &Pass, a: Arrays) 
 fn batches<'b>(c: &Pass, kept: &'b mut Vec<Batch>, n: usize) -> &'b mut [Batch] {
     while kept.len() < n {
         let (one, plan) = (c.plan.uniform_sphere, c.plan);
-        kept.push((Batch::new(plan.uniform_pair).sized(one)).laws(&plan.pair, plan.n_types));
+        let batch = Batch::new(plan.uniform_pair).shared(plan.shared_pair);
+        kept.push(batch.sized(one).laws(&plan.pair, plan.n_types));
     }
     let kept = &mut kept[..n];
     kept.iter_mut().for_each(|b| b.n = 0);

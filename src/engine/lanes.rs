@@ -237,6 +237,9 @@ pub struct Batch {
     /// The pair's parameters: `uniform` for every lane when all pairs share them, else
     /// per lane in the columns.
     pub uniform: Option<PairParams>,
+    /// Without `uniform`, where pairs differ only in gamma_n and k_t: the other constants,
+    /// for every lane ([`Batch::shared`]); those two per lane in the columns.
+    shared: Option<PairParams>,
     /// Without `uniform`: each template pair's lane constants (see [`Batch::laws`]).
     laws: Vec<LaneLaw>,
     n_types: usize,
@@ -329,11 +332,23 @@ impl Batch {
         self.flags[q] = p.flags;
     }
 
-    /// Lane `q`'s pair constants from its templates' entry in [`Batch::laws`].
+    /// Lane `q`'s pair constants from its templates' entry in [`Batch::laws`] (with
+    /// `shared` constants, its gamma_n and k_t).
     #[inline(always)]
     pub fn set_pair(&mut self, q: usize, ti: u16, tj: u16) {
         let p = self.laws[ti as usize * self.n_types + tj as usize];
-        self.set_law(q, &p);
+        if self.shared.is_some() {
+            set(&mut self.gamma_n, q, p.gamma_n);
+            set(&mut self.kt, q, p.kt);
+        } else {
+            self.set_law(q, &p);
+        }
+    }
+
+    /// Constants every lane shares but gamma_n and k_t (the plan's `shared_pair`).
+    pub fn shared(mut self, p: Option<PairParams>) -> Batch {
+        self.shared = p;
+        self
     }
 
     /// Without `uniform` constants, the lane constants of every template pair
@@ -377,6 +392,7 @@ impl Batch {
             sized: false,
             hist: [z; 3],
             uniform,
+            shared: None,
             laws: Vec::new(),
             n_types: 0,
             kn: z,
@@ -601,8 +617,8 @@ fn rest_plain<const TANG: bool, const ROLL: bool>(b: &mut Batch, c: usize, dt: R
 /// Lane constants of chunk `c`: kn, gamma_n, kt, mu, muroll, flags.
 #[inline(always)]
 fn constants(b: &Batch, c: usize) -> (F4, F4, F4, F4, F4, [u64; 4]) {
-    match &b.uniform {
-        Some(p) => (
+    match (&b.uniform, &b.shared) {
+        (Some(p), _) => (
             F4::splat(p.kn),
             F4::splat(p.gamma_n),
             F4::splat(p.kt),
@@ -610,7 +626,15 @@ fn constants(b: &Batch, c: usize) -> (F4, F4, F4, F4, F4, [u64; 4]) {
             F4::splat(p.muroll),
             [flags_of(p); 4],
         ),
-        None => (
+        (None, Some(p)) => (
+            F4::splat(p.kn),
+            b.gamma_n.chunk(c),
+            b.kt.chunk(c),
+            F4::splat(p.mu),
+            F4::splat(p.muroll),
+            [flags_of(p); 4],
+        ),
+        (None, None) => (
             b.kn.chunk(c),
             b.gamma_n.chunk(c),
             b.kt.chunk(c),
@@ -771,6 +795,7 @@ mod tests {
     }
 
     /// One pair, the scalar way: the kinematics of [`normal`] and `contact::law`.
+    #[derive(Clone)]
     struct Pair {
         d: Vec3,
         dv: Vec3,
@@ -812,15 +837,31 @@ mod tests {
         out
     }
 
+    /// Where the batch takes its constants from.
+    #[derive(Clone, Copy, PartialEq)]
+    enum Consts {
+        /// The first pair's for all ([`Batch::uniform`]).
+        Uniform,
+        /// The first pair's but gamma_n and k_t ([`Batch::shared`]).
+        Shared,
+        /// Each lane its own.
+        Each,
+    }
+
     /// The batch path; `plain`: the chunks without AVX2 whatever the CPU has.
     fn lanes<const T: bool, const R: bool>(
         pairs: &[Pair],
-        uniform: bool,
+        consts: Consts,
         plain: bool,
         hist_dt: Real,
         dt: Real,
     ) -> Vec<[Real; 13]> {
-        let mut b = Batch::new(uniform.then_some(pairs[0].p));
+        let first = Some(pairs[0].p);
+        let mut b = match consts {
+            Consts::Uniform => Batch::new(first),
+            Consts::Shared => Batch::new(None).shared(first),
+            Consts::Each => Batch::new(None),
+        };
         for (q, x) in pairs.iter().enumerate() {
             for a in 0..3 {
                 set(&mut b.d[a], q, x.d[a]);
@@ -833,7 +874,12 @@ mod tests {
             set(&mut b.ri, q, x.ri);
             set(&mut b.rj, q, x.rj);
             set(&mut b.inv_i, q, x.inv_i);
-            b.set_law(q, &LaneLaw::of(&x.p));
+            if consts == Consts::Shared {
+                set(&mut b.gamma_n, q, x.p.gamma_n);
+                set(&mut b.kt, q, x.p.kt);
+            } else {
+                b.set_law(q, &LaneLaw::of(&x.p));
+            }
         }
         b.n = pairs.len();
         if plain {
@@ -919,10 +965,10 @@ mod tests {
             .collect()
     }
 
-    fn same_bits<const T: bool, const R: bool>(pairs: &[Pair], uniform: bool) {
+    fn same_bits<const T: bool, const R: bool>(pairs: &[Pair], consts: Consts) {
         let (hist_dt, dt) = (3e-6, 3e-6);
         for plain in [false, true] {
-            let got = lanes::<T, R>(pairs, uniform, plain, hist_dt, dt);
+            let got = lanes::<T, R>(pairs, consts, plain, hist_dt, dt);
             for (k, (q, g)) in pairs.iter().zip(&got).enumerate() {
                 let want = scalar::<T, R>(q, hist_dt, dt);
                 // Bits, except the sign of a zero.
@@ -941,18 +987,27 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         // 61 pairs: a batch with a partial last chunk.
         let mixed = pairs(&mut rng, 61, None);
-        same_bits::<true, true>(&mixed, false);
-        same_bits::<true, false>(&mixed, false);
-        same_bits::<false, true>(&mixed, false);
-        same_bits::<false, false>(&mixed, false);
+        same_bits::<true, true>(&mixed, Consts::Each);
+        same_bits::<true, false>(&mixed, Consts::Each);
+        same_bits::<false, true>(&mixed, Consts::Each);
+        same_bits::<false, false>(&mixed, Consts::Each);
         let one = PairParams {
             limit_force: true,
             rolling_cap: true,
             ..mixed[0].p
         };
         let uniform = pairs(&mut rng, 40, Some(one));
-        same_bits::<true, true>(&uniform, true);
-        same_bits::<true, true>(&uniform, false);
+        same_bits::<true, true>(&uniform, Consts::Uniform);
+        same_bits::<true, true>(&uniform, Consts::Each);
+        // One law, gamma_n and k_t per pair (a mixture of sizes).
+        let mut mixture = uniform.clone();
+        for (k, q) in mixture.iter_mut().enumerate() {
+            q.p.gamma_n *= 1.0 + (k % 3) as Real;
+            q.p.kt *= 1.0 + 0.1 * (k % 4) as Real;
+        }
+        same_bits::<true, true>(&mixture, Consts::Shared);
+        same_bits::<true, false>(&mixture, Consts::Shared);
+        same_bits::<false, true>(&mixture, Consts::Shared);
         // The cases the selects stand for all occur.
         let f: Vec<[Real; 13]> = mixed
             .iter()
@@ -973,7 +1028,7 @@ mod tests {
 
     /// A lane takes the constants and flags of its templates' entry, `ti * n_types + tj` as
     /// the plan's table (here not symmetric, so that swapped templates would fail), and
-    /// zeros for a pair without a law.
+    /// zeros for a pair without a law; with shared constants, only the two that differ.
     #[test]
     fn a_lane_takes_its_template_pairs_constants() {
         let law = |k: Real, rolling_cap| PairParams {
@@ -1003,5 +1058,10 @@ mod tests {
         assert_eq!(got(1), ([0.0; 5], 0));
         assert_eq!(got(2), ([100.0, 200.0, 300.0, 400.0, 500.0], 0));
         assert_eq!(got(3), ([1.0, 2.0, 3.0, 4.0, 5.0], 0));
+        // With shared constants a lane takes only its pair's gamma_n and k_t.
+        let mut b = Batch::new(None).shared(table[0]).laws(&table, 2);
+        b.set_pair(0, 0, 1);
+        let c = [&b.kn, &b.gamma_n, &b.kt, &b.mu, &b.muroll].map(|c| get(c, 0));
+        assert_eq!((c, b.flags[0]), ([0.0, 20.0, 30.0, 0.0, 0.0], 0));
     }
 }

@@ -676,6 +676,7 @@ mod tests {
             n_types: 1,
             pair: vec![Some(PairParams::default())],
             uniform_pair: Some(PairParams::default()),
+            shared_pair: None,
             uniform_sphere: None,
             n_walls: 0,
             wall: Vec::new(),

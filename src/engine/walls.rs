@@ -882,6 +882,7 @@ mod tests {
             n_types: 1,
             pair: vec![None],
             uniform_pair: None,
+            shared_pair: None,
             uniform_sphere: None,
             n_walls: 1,
             wall: vec![Some(PairParams::default())],

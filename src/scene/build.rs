@@ -771,10 +771,22 @@ pub fn plan_of(scene: &Scene) -> Plan {
         Some((Some(p), rest)) if rest.iter().all(|q| q.as_ref() == Some(p)) => Some(*p),
         _ => None,
     };
-    notes.push(match uniform_pair {
-        Some(_) => "pair constants: one set for every template pair (broadcast in the pair kernel)"
+    let shared_pair = match pair.split_first() {
+        Some((Some(p), rest)) if uniform_pair.is_none() => rest
+            .iter()
+            .all(|q| q.as_ref().is_some_and(|q| q.differs_only_by_mass(p)))
+            .then_some(*p),
+        _ => None,
+    };
+    notes.push(match (uniform_pair, shared_pair) {
+        (Some(_), _) => {
+            "pair constants: one set for every template pair (broadcast in the pair kernel)"
+                .to_string()
+        }
+        (None, Some(_)) => "pair constants: one law for every template pair but gamma_n and k_t, \
+             which follow m_eff (broadcast in the pair kernel; those two from a table, per contact)"
             .to_string(),
-        None => "pair constants: per template pair (from a table, per contact)".to_string(),
+        (None, None) => "pair constants: per template pair (from a table, per contact)".to_string(),
     });
     let clumps = scene.has_clumps();
     notes.push(if clumps {
@@ -803,6 +815,7 @@ pub fn plan_of(scene: &Scene) -> Plan {
         n_types,
         pair,
         uniform_pair,
+        shared_pair,
         uniform_sphere,
         n_walls,
         wall,

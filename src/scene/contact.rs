@@ -148,6 +148,19 @@ impl PairParams {
             rolling_wall_own: law.rolling_wall_own,
         }
     }
+
+    /// The same law as `o` but for the constants that follow m_eff (gamma_n, k_t, m_eff,
+    /// t_n): one material pair in a mixture of sizes.
+    pub fn differs_only_by_mass(&self, o: &PairParams) -> bool {
+        let same_mass = PairParams {
+            gamma_n: o.gamma_n,
+            kt: o.kt,
+            meff: o.meff,
+            tn: o.tn,
+            ..*self
+        };
+        same_mass == *o
+    }
 }
 
 #[cfg(test)]
@@ -156,6 +169,20 @@ mod tests {
 
     fn law(en: Real) -> PairLaw {
         PairLaw::new(1e5, en, 0.0, 0.0, Span::default())
+    }
+
+    /// Sizes of one law differ only by mass, though gamma_n, t_n and k_t (in its last
+    /// bits) follow m_eff; another friction is another law.
+    #[test]
+    fn sizes_of_one_law_differ_only_by_mass() {
+        let (small, large) = (
+            PairParams::derive(&law(0.8), 0.9, 1e-5),
+            PairParams::derive(&law(0.8), 0.9, 4e-5),
+        );
+        assert!(small.gamma_n != large.gamma_n && small.tn != large.tn);
+        assert!(small.differs_only_by_mass(&large) && large.differs_only_by_mass(&small));
+        let rough = PairParams { mu: 0.5, ..large };
+        assert!(!small.differs_only_by_mass(&rough));
     }
 
     #[test]

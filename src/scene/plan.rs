@@ -22,6 +22,10 @@ pub struct Plan {
     /// Every template pair has a law and all have the same constants: the pair kernel
     /// broadcasts them instead of loading them per contact.
     pub uniform_pair: Option<PairParams>,
+    /// Without `uniform_pair`: every template pair has a law and they differ only in the
+    /// constants that follow m_eff (one material pair in a mixture of sizes): the pair
+    /// kernel broadcasts these constants but gamma_n and k_t, which it loads per contact.
+    pub shared_pair: Option<PairParams>,
     /// The scene has one template, a sphere: every particle has its radius, mass and
     /// inertia, and the passes broadcast them instead of loading them per contact or
     /// particle.
