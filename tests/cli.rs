@@ -224,9 +224,16 @@ fn a_run_into_closed_pipes_still_writes_its_outputs() {
 /// trimmed. Each call has its own output folder: `check` probes that the outputs can be
 /// created, and tests run in parallel.
 fn check_line(deck: &str, key: &str) -> Option<String> {
+    check_line_set(deck, &[], key)
+}
+
+/// [`check_line`] with more arguments (`--set NAME=VALUE`).
+fn check_line_set(deck: &str, args: &[&str], key: &str) -> Option<String> {
     let dir = tmp("check");
     let out = demdeck()
-        .args(["check", deck, "--out"])
+        .args(["check", deck])
+        .args(args)
+        .arg("--out")
         .arg(dir.as_os_str())
         .current_dir(root())
         .output()
@@ -260,21 +267,47 @@ fn check_names_the_lane_wall_test_for_planes_and_cylinders() {
 
 /// `check` names the neighbour build's visit: in cell order, the later cells four candidates
 /// at a time, for the large sphere beds; the later cells with the pairs sorted into rows
-/// after for the small plate and for clumps.
+/// after for the small plate and for clumps; cells of the largest pair's cutoff, but of the
+/// smallest particle's reach for a wide mixture.
 #[test]
 fn check_names_the_neighbour_build() {
     let note = |deck: &str| check_line(deck, "neighbour build:").unwrap_or_default();
-    let ordered = "neighbour build: cell order: a particle's own cell from itself on and the later of its 27 cells, as ranges of indices; four candidates at a time";
-    let whole = "neighbour build: the particles visited in cell order, each its own cell's later particles and the later of its 27 cells; the pairs sorted into rows after";
-    assert_eq!(note("decks/bench/bed.deck"), ordered);
-    assert_eq!(note("decks/bench/mix.deck"), ordered);
+    let ordered = |cells: &str| {
+        format!(
+            "neighbour build: cell order: a particle's own cell from itself on; {cells}; as ranges of indices; four candidates at a time"
+        )
+    };
+    let largest =
+        |mm: &str| format!("cells of 2 r_max + skin = {mm} mm, and the later of its 27 cells");
+    let whole = |cells: &str| {
+        format!(
+            "neighbour build: the particles visited in cell order, each its own cell's later particles; {cells}; the pairs sorted into rows after"
+        )
+    };
+    // 5 mm spheres, skin 0.7 mm; 5/7/10 mm.
+    assert_eq!(note("decks/bench/bed.deck"), ordered(&largest("5.700")));
+    assert_eq!(note("decks/bench/mix.deck"), ordered(&largest("10.700")));
+    // 2.5/7/10 mm: 1.25 + 5 + 0.7 mm.
+    let wide = ["--set", "D1=2.5 mm", "--set", "dt=1.5e-6 s"];
+    assert_eq!(
+        check_line_set("decks/bench/mix.deck", &wide, "neighbour build:").unwrap_or_default(),
+        ordered(
+            "cells of the smallest reach r_min + r_max + skin = 6.950 mm (a wide mixture), and of them the later ones within a particle's own reach"
+        )
+    );
     assert_eq!(
         note("decks/vibrating_plate.deck"),
-        format!("{whole} (below 1024 particles, kept in insertion order)")
+        format!(
+            "{} (below 1024 particles, kept in insertion order)",
+            whole(&largest("5.500"))
+        )
     );
     assert_eq!(
         note("decks/bench/clumps.deck"),
-        format!("{whole} (a body's members are not in cell order)")
+        format!(
+            "{} (a body's members are not in cell order)",
+            whole(&largest("4.362"))
+        )
     );
 }
 

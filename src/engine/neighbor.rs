@@ -32,6 +32,11 @@ pub const CROSS_SHARE: f64 = 0.1;
 /// 5/7/10 mm (0.77), whose large particles then visit up to 64 mostly needless cells, 10 %
 /// more.
 const FINE_CELLS: Real = 0.7;
+
+/// Whether particles of radii `rmin..=rmax` get the finer cells of [`FINE_CELLS`].
+pub fn fine_cells(rmin: Real, rmax: Real, skin: Real) -> bool {
+    rmin + rmax + skin <= FINE_CELLS * (2.0 * rmax + skin)
+}
 /// A slot's share of the force pass's work, in units of a particle's own (see
 /// `split_zones`).
 const SLOT_WORK: u64 = 6;
@@ -333,9 +338,8 @@ impl NeighborList {
         });
         let rmin = if n == 0 { 0.0 } else { rmin };
         let pair_max = 2.0 * rmax + skin;
-        let fine = rmin + rmax + skin;
-        let cell0 = match fine <= FINE_CELLS * pair_max {
-            true => fine.max(0.5 * pair_max * (1.0 + 1e-6)),
+        let cell0 = match fine_cells(rmin, rmax, skin) {
+            true => (rmin + rmax + skin).max(0.5 * pair_max * (1.0 + 1e-6)),
             false => pair_max,
         }
         .max(Real::MIN_POSITIVE);

@@ -442,7 +442,11 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
         let _ = writeln!(o, "  {note}");
     }
     let _ = writeln!(o, "  force pass: {}", force_pass(spheres, plan.clumps));
-    let _ = writeln!(o, "  neighbour build: {}", neighbour_build(spheres, plan));
+    let _ = writeln!(
+        o,
+        "  neighbour build: {}",
+        neighbour_build(spheres, plan, scene)
+    );
     let _ = writeln!(o, "  pair law: {}", crate::engine::lanes::kernel());
     let _ = writeln!(
         o,
@@ -454,10 +458,25 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
 }
 
 /// The candidate test of the neighbour build (see `engine/neighbor.rs`), in words.
-fn neighbour_build(spheres: usize, plan: &Plan) -> String {
+fn neighbour_build(spheres: usize, plan: &Plan, scene: &Scene) -> String {
     use crate::engine::REORDER_FROM;
-    let sorted = "the particles visited in cell order, each its own cell's later particles and \
-                  the later of its 27 cells; the pairs sorted into rows after";
+    let (rmin, rmax, skin) = (scene.min_radius(), scene.max_radius(), scene.skin);
+    let cells = if crate::engine::neighbor::fine_cells(rmin, rmax, skin) {
+        format!(
+            "cells of the smallest reach r_min + r_max + skin = {:.3} mm (a wide mixture), and \
+             of them the later ones within a particle's own reach",
+            1e3 * (rmin + rmax + skin)
+        )
+    } else {
+        format!(
+            "cells of 2 r_max + skin = {:.3} mm, and the later of its 27 cells",
+            1e3 * (2.0 * rmax + skin)
+        )
+    };
+    let sorted = format!(
+        "the particles visited in cell order, each its own cell's later particles; {cells}; \
+         the pairs sorted into rows after"
+    );
     if plan.clumps {
         format!("{sorted} (a body's members are not in cell order)")
     } else if spheres < REORDER_FROM {
@@ -469,8 +488,8 @@ fn neighbour_build(spheres: usize, plan: &Plan) -> String {
             "each candidate's law looked up (some template pairs have none)"
         };
         format!(
-            "cell order: a particle's own cell from itself on and the later of its 27 cells, \
-             as ranges of indices; {test}"
+            "cell order: a particle's own cell from itself on; {cells}; as ranges of indices; \
+             {test}"
         )
     }
 }

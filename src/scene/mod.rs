@@ -348,13 +348,20 @@ impl Scene {
     /// Largest contact sphere radius (a sphere template, or a clump's member sphere), m:
     /// contacts are detected sphere to sphere, so this sizes the neighbour cells.
     pub fn max_radius(&self) -> Real {
-        self.templates
-            .values()
-            .map(|t| match &t.clump {
-                Some(c) => c.members.iter().map(|m| m.radius).fold(0.0, Real::max),
-                None => t.radius,
-            })
-            .fold(0.0, Real::max)
+        self.sphere_radii().fold(0.0, Real::max)
+    }
+
+    /// The smallest sphere radius of any template (clumps: their member spheres), m.
+    pub fn min_radius(&self) -> Real {
+        self.sphere_radii().fold(Real::INFINITY, Real::min)
+    }
+
+    /// Every template's sphere radii (a clump's: its members').
+    fn sphere_radii(&self) -> impl Iterator<Item = Real> + '_ {
+        self.templates.values().flat_map(|t| match &t.clump {
+            Some(c) => c.members.iter().map(|m| m.radius).collect(),
+            None => vec![t.radius],
+        })
     }
 }
 
