@@ -191,10 +191,10 @@ impl Grid {
         for &(u, gu) in &s0[..n0] {
             for &(v, gv) in &s1[..n1] {
                 for &(w, gw) in &s2[..n2] {
-                    let cell = u * self.stride[a0] + v * self.stride[a1] + w;
                     if gu + gv + gw >= reach2 {
                         continue;
                     }
+                    let cell = u * self.stride[a0] + v * self.stride[a1] + w;
                     let from = match cell.cmp(&c) {
                         std::cmp::Ordering::Less => continue,
                         std::cmp::Ordering::Equal => k + 1,
@@ -338,7 +338,8 @@ impl NeighborList {
         });
         let rmin = if n == 0 { 0.0 } else { rmin };
         let pair_max = 2.0 * rmax + skin;
-        let cell0 = match fine_cells(rmin, rmax, skin) {
+        let fine = fine_cells(rmin, rmax, skin);
+        let cell0 = match fine {
             true => (rmin + rmax + skin).max(0.5 * pair_max * (1.0 + 1e-6)),
             false => pair_max,
         }
@@ -364,7 +365,7 @@ impl NeighborList {
         // particle: where they stay mostly empty, the large particles' wider spans visit more
         // cells than they save candidates (a landing 5/7/10 mm bed in finer cells built its
         // lists in 6.8 ms with up to four cells per particle, 5.6 ms with one).
-        let per_particle = if cell0 < pair_max { 1 } else { 4 };
+        let per_particle = if fine { 1 } else { 4 };
         let dims = loop {
             let d = [0, 1, 2].map(|a| {
                 let k = ((ext[a] / cell) as usize).clamp(1, 1 << 20);
