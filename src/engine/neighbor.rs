@@ -91,8 +91,9 @@ struct Grid {
     /// r_max + skin: a particle's reach is its radius plus this (see [`Grid::reach`]).
     reach0: Real,
     lo: Vec3,
-    /// Inverse cell size per axis.
+    /// Inverse cell size per axis, and the size.
     inv: Vec3,
+    width: Vec3,
     dims: [usize; 3],
     periodic: [bool; 3],
     /// The axes from the one with the most cells (varying slowest in a cell's index) to the
@@ -133,14 +134,16 @@ impl Grid {
     /// as no reach spans two cell widths (see `bin`). On a periodic axis with fewer distinct
     /// cells than the span, each of them once with no gap (the wrap would visit one twice).
     fn span(&self, a: usize, c: usize, xa: Real, reach: Real) -> ([(usize, Real); 5], usize) {
-        let (d, inv) = (self.dims[a] as isize, self.inv[a]);
+        let (d, inv, width) = (self.dims[a] as isize, self.inv[a], self.width[a]);
         // Where xa sits in its cell, in cell widths: [0, 1), up to 2 in the last cell of an
-        // open axis (it absorbs the remainder). `as` saturates (NaN -> 0), and the clamps
-        // keep a position that is not finite to its own cell and neighbours.
+        // open axis (it absorbs the remainder). The floors as truncations of the numbers
+        // made positive (`floor` is a library call without SSE4.1; u - r > -3 as r < 2);
+        // `as` saturates (NaN -> 0), and the clamps keep a position that is not finite to
+        // its own cell and neighbours.
         let u = (xa - self.lo[a]) * inv - c as Real;
         let r = reach * inv;
-        let lo = ((u - r).floor() as isize).clamp(-2, 0);
-        let hi = ((u + r).floor() as isize).clamp(0, 2);
+        let lo = (((u - r) + 3.0) as isize - 3).clamp(-2, 0);
+        let hi = ((u + r) as isize).clamp(0, 2);
         let mut out = [(0, 0.0); 5];
         let mut n = 0;
         if self.periodic[a] && hi - lo + 1 > d {
@@ -150,17 +153,19 @@ impl Grid {
             return (out, d as usize);
         }
         for o in lo..=hi {
+            // |o| <= 2 < d on a period (above): one wrap at most.
             let cell = c as isize + o;
             let cell = match self.periodic[a] {
-                true => cell.rem_euclid(d),
+                true if cell < 0 => cell + d,
+                true if cell >= d => cell - d,
                 false if cell < 0 || cell >= d => continue,
-                false => cell,
+                _ => cell,
             };
             // Cells between c and c + o are whole widths (only the last may be wider).
             let gap = match o {
                 0 => 0.0,
-                o if o > 0 => (o as Real - u) / inv,
-                o => (u - (o + 1) as Real) / inv,
+                o if o > 0 => (o as Real - u) * width,
+                o => (u - (o + 1) as Real) * width,
             };
             out[n] = (cell as usize, gap * gap);
             n += 1;
@@ -399,6 +404,7 @@ impl NeighborList {
             reach0: rmax + skin,
             lo,
             inv,
+            width: inv.map(|v| 1.0 / v),
             dims,
             periodic: per.axes,
             axes,
