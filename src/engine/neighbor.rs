@@ -33,9 +33,12 @@ pub const CROSS_SHARE: f64 = 0.1;
 /// more.
 const FINE_CELLS: Real = 0.7;
 
-/// Whether particles of radii `rmin..=rmax` get the finer cells of [`FINE_CELLS`].
-pub fn fine_cells(rmin: Real, rmax: Real, skin: Real) -> bool {
-    rmin + rmax + skin <= FINE_CELLS * (2.0 * rmax + skin)
+/// The size of the finer cells of [`FINE_CELLS`] where particles of radii `rmin..=rmax`
+/// get them: the smallest reach, kept wider than half the largest cutoff (so that no reach
+/// spans two widths).
+pub fn fine_cells(rmin: Real, rmax: Real, skin: Real) -> Option<Real> {
+    let (reach, pair_max) = (rmin + rmax + skin, 2.0 * rmax + skin);
+    (reach <= FINE_CELLS * pair_max).then(|| reach.max(0.5 * pair_max * (1.0 + 1e-6)))
 }
 /// A slot's share of the force pass's work, in units of a particle's own (see
 /// `split_zones`).
@@ -344,11 +347,7 @@ impl NeighborList {
         let rmin = if n == 0 { 0.0 } else { rmin };
         let pair_max = 2.0 * rmax + skin;
         let fine = fine_cells(rmin, rmax, skin);
-        let cell0 = match fine {
-            true => (rmin + rmax + skin).max(0.5 * pair_max * (1.0 + 1e-6)),
-            false => pair_max,
-        }
-        .max(Real::MIN_POSITIVE);
+        let cell0 = fine.unwrap_or(pair_max).max(Real::MIN_POSITIVE);
         for a in 0..3 {
             if per.axes[a] {
                 lo[a] = per.lo[a];
@@ -370,7 +369,7 @@ impl NeighborList {
         // particle: where they stay mostly empty, the large particles' wider spans visit more
         // cells than they save candidates (a landing 5/7/10 mm bed in finer cells built its
         // lists in 6.8 ms with up to four cells per particle, 5.6 ms with one).
-        let per_particle = if fine { 1 } else { 4 };
+        let per_particle = if fine.is_some() { 1 } else { 4 };
         let dims = loop {
             let d = [0, 1, 2].map(|a| {
                 let k = ((ext[a] / cell) as usize).clamp(1, 1 << 20);

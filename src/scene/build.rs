@@ -767,17 +767,15 @@ pub fn plan_of(scene: &Scene) -> Plan {
             axes.join(" ")
         )
     });
-    let uniform_pair = match pair.split_first() {
-        Some((Some(p), rest)) if rest.iter().all(|q| q.as_ref() == Some(p)) => Some(*p),
-        _ => None,
+    // The first pair's constants, where every pair has a law and is `alike` it.
+    let first_if = |alike: fn(&PairParams, &PairParams) -> bool| {
+        let first = pair.first().copied().flatten()?;
+        (pair.iter())
+            .all(|q| q.as_ref().is_some_and(|q| alike(q, &first)))
+            .then_some(first)
     };
-    let shared_pair = match pair.split_first() {
-        Some((Some(p), rest)) if uniform_pair.is_none() => rest
-            .iter()
-            .all(|q| q.as_ref().is_some_and(|q| q.differs_only_by_mass(p)))
-            .then_some(*p),
-        _ => None,
-    };
+    let uniform_pair = first_if(PartialEq::eq);
+    let shared_pair = first_if(PairParams::differs_only_by_mass).filter(|_| uniform_pair.is_none());
     notes.push(match (uniform_pair, shared_pair) {
         (Some(_), _) => {
             "pair constants: one set for every template pair (broadcast in the pair kernel)"

@@ -461,11 +461,13 @@ pub fn report(scene: &Scene, plan: &Plan, counts: &[usize]) -> String {
 fn neighbour_build(spheres: usize, plan: &Plan, scene: &Scene) -> String {
     use crate::engine::REORDER_FROM;
     let (rmin, rmax, skin) = (scene.min_radius(), scene.max_radius(), scene.skin);
-    let cells = if crate::engine::neighbor::fine_cells(rmin, rmax, skin) {
+    // The engine decides from the particles present at each build; the note, from every
+    // template.
+    let cells = if let Some(cell) = crate::engine::neighbor::fine_cells(rmin, rmax, skin) {
         format!(
             "cells of the smallest reach r_min + r_max + skin = {:.3} mm (a wide mixture), and \
              of them the later ones within a particle's own reach",
-            1e3 * (rmin + rmax + skin)
+            1e3 * cell
         )
     } else {
         format!(
