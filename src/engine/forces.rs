@@ -48,12 +48,18 @@ impl Worst {
         at: usize::MAX,
     };
 
-    /// Count one contact of overlap `delta` between spheres of smaller diameter `diam`;
-    /// the first of equal ratios stays (visits go in index order). Divides only near the
-    /// running maximum: a ratio above it has delta > 0.999 ratio diam whatever the rounding.
+    /// Count one contact of overlap `delta` between spheres of smaller diameter `diam`.
     #[inline(always)]
     fn add(&mut self, delta: Real, diam: Real, at: usize) {
         self.count += 1;
+        self.compare(delta, diam, at);
+    }
+
+    /// Keep the contact if it overlaps most so far; the first of equal ratios stays (visits
+    /// go in index order). Divides only near the running maximum: a ratio above it has
+    /// delta > 0.999 ratio diam whatever the rounding.
+    #[inline(always)]
+    fn compare(&mut self, delta: Real, diam: Real, at: usize) {
         if delta > 0.999 * self.ratio * diam {
             let ratio = delta / diam;
             if ratio > self.ratio {
@@ -319,14 +325,19 @@ impl Cursor {
                 lanes::get(&col[2], q),
             )
         };
-        for q in 0..b.n.min(lanes::CAP) {
+        // The running own sum in registers, not behind `self`, through the batch.
+        let (mut own, mut done) = (self.own, self.done);
+        let n = b.n.min(lanes::CAP);
+        worst.count += n;
+        for q in 0..n {
             let i = b.row[q] as usize;
-            while self.done < i {
-                self.complete(z);
+            while done < i {
+                complete(z, done, &mut own);
+                done += 1;
             }
             let (f, ti, tj) = (lane3(&b.f, q), lane3(&b.ti, q), lane3(&b.tj, q));
-            self.own.0 += f;
-            self.own.1 += ti;
+            own.0 += f;
+            own.1 += ti;
             let dst = b.dst[q];
             if dst & BEYOND == 0 {
                 z.f[dst as usize] -= f;
@@ -337,24 +348,24 @@ impl Cursor {
             if T {
                 z.hist[b.slot[q] as usize] = lane3(&b.hist, q);
             }
-            worst.add(lanes::get(&b.delta, q), lanes::get(&b.diam, q), i);
+            worst.compare(lanes::get(&b.delta, q), lanes::get(&b.diam, q), i);
         }
         b.n = 0;
-        while self.done < self.next {
-            self.complete(z);
+        while done < self.next {
+            complete(z, done, &mut own);
+            done += 1;
         }
+        (self.own, self.done) = (own, done);
         first..self.done
     }
+}
 
-    /// Row `done` is complete: its own sums go to its force and torque.
-    #[inline(always)]
-    fn complete(&mut self, z: &mut ZoneTask) {
-        let r = self.done - z.z0;
-        z.f[r] += self.own.0;
-        z.t[r] += self.own.1;
-        self.own = (Vec3::zeros(), Vec3::zeros());
-        self.done += 1;
-    }
+/// Row `r` is complete: its own sums go to its force and torque.
+#[inline(always)]
+fn complete(z: &mut ZoneTask, r: usize, own: &mut (Vec3, Vec3)) {
+    z.f[r - z.z0] += own.0;
+    z.t[r - z.z0] += own.1;
+    *own = (Vec3::zeros(), Vec3::zeros());
 }
 
 /// Ask for the cache line at `p` ahead of its use (x86-64; elsewhere nothing). A pointer,
