@@ -3,8 +3,9 @@
 //!
 //! Pairs go in batches: the slots are screened on positions as one stream across rows,
 //! the touching ones gathered into a [`Batch`], the law run over it four contacts at a time
-//! (lanes.rs), and the results applied in list order: row i's pairs (partners j > i) add
-//! to i's own sum and scatter into f[j].
+//! (lanes.rs), and the results applied in list order: each pair of row i (partner j > i)
+//! adds into f[i] and f[j] straight away (a running sum per row, added at the row's end,
+//! ran the 20,000 bed's force pass about 6 % slower).
 //! Serial (below `ZONED_FROM` particles): one pass in index order. When row i has been
 //! applied every row below it has been too, so f[i] holds all terms where i is the j side,
 //! and i is finished once the batch's rows are applied: walls, gravity, kick (particles
@@ -223,13 +224,11 @@ struct Lists<'a> {
 }
 
 /// Where a zone's rows stand: slots below `slot` are screened, rows below `next` wholly,
-/// rows below `done` are complete; `own` is the running own sum (force, torque) of row
-/// `done`.
+/// rows below `done` are complete (their pairs applied).
 struct Cursor {
     slot: usize,
     next: usize,
     done: usize,
-    own: (Vec3, Vec3),
 }
 
 impl Cursor {
@@ -239,7 +238,6 @@ impl Cursor {
             slot: z.s0,
             next: z.z0,
             done: z.z0,
-            own: (Vec3::zeros(), Vec3::zeros()),
         }
     }
 
@@ -306,8 +304,9 @@ impl Cursor {
     }
 
     /// Run the law over the batch and apply it in lane order (rows ascending, slots
-    /// ascending within a row): i's own sums, the j-side terms into the zone's forces or
-    /// the cross buffer, the history. Returns the rows completed, their own sums added.
+    /// ascending within a row): i's terms and the j-side terms into the zone's forces (the
+    /// j side of a partner in a later zone into the cross buffer), the history. Returns
+    /// the rows completed.
     #[inline(always)]
     fn apply<const T: bool, const R: bool>(
         &mut self,
@@ -325,19 +324,13 @@ impl Cursor {
                 lanes::get(&col[2], q),
             )
         };
-        // The running own sum in registers, not behind `self`, through the batch.
-        let (mut own, mut done) = (self.own, self.done);
         let n = b.n.min(lanes::CAP);
         worst.count += n;
         for q in 0..n {
             let i = b.row[q] as usize;
-            while done < i {
-                complete(z, done, &mut own);
-                done += 1;
-            }
             let (f, ti, tj) = (lane3(&b.f, q), lane3(&b.ti, q), lane3(&b.tj, q));
-            own.0 += f;
-            own.1 += ti;
+            z.f[i - z.z0] += f;
+            z.t[i - z.z0] += ti;
             let dst = b.dst[q];
             if dst & BEYOND == 0 {
                 z.f[dst as usize] -= f;
@@ -351,21 +344,9 @@ impl Cursor {
             worst.compare(lanes::get(&b.delta, q), lanes::get(&b.diam, q), i);
         }
         b.n = 0;
-        while done < self.next {
-            complete(z, done, &mut own);
-            done += 1;
-        }
-        (self.own, self.done) = (own, done);
+        self.done = self.next;
         first..self.done
     }
-}
-
-/// Row `r` is complete: its own sums go to its force and torque.
-#[inline(always)]
-fn complete(z: &mut ZoneTask, r: usize, own: &mut (Vec3, Vec3)) {
-    z.f[r - z.z0] += own.0;
-    z.t[r - z.z0] += own.1;
-    *own = (Vec3::zeros(), Vec3::zeros());
 }
 
 /// Ask for the cache line at `p` ahead of its use (x86-64; elsewhere nothing). A pointer,
