@@ -246,11 +246,29 @@ impl<'a> Args<'a> {
     /// Report tokens left over after the builder took what it understands.
     pub fn finish(&mut self) {
         if let Some(t) = self.peek() {
+            let name = &self.cmd.name.node;
             let src = self.describe(t);
+            // A word right after a number without a unit is most likely a misspelt unit
+            // (`run 0.1 sx`).
+            let after_number = self.pos > 0
+                && matches!(
+                    self.cmd.args[self.pos - 1].kind,
+                    TokenKind::Num { unit: None, .. }
+                );
+            let help = match &t.kind {
+                TokenKind::Word(w)
+                    if after_number && units::lookup(w).is_none() && looks_like_unit(w) =>
+                {
+                    format!(
+                        "if `{w}` is a unit, it is not one demdeck knows; see `demdeck help units`"
+                    )
+                }
+                _ => format!("see `demdeck help {name}`"),
+            };
             self.diags.push(
-                Diagnostic::error(format!("unexpected {src} after `{}`", self.cmd.name.node))
+                Diagnostic::error(format!("{src} is not expected after `{name}`"))
                     .at(t.span, "not expected here")
-                    .help(format!("see `demdeck help {}`", self.cmd.name.node)),
+                    .help(help),
             );
             self.pos = self.cmd.args.len();
         }
