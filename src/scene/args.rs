@@ -203,10 +203,8 @@ impl<'a> Args<'a> {
             .at(t.span, format!("expected one of: {}", allowed.join(", ")));
             if let Some(s) = did_you_mean(w, allowed.iter().copied()) {
                 d = d.help(format!("did you mean `{s}`?"));
-            } else if units::lookup(w).is_none() && self.pos >= 2 && looks_like_unit(w) {
-                d = d.help(
-                    "if this is a unit, it is not one demdeck knows; see `demdeck help units`",
-                );
+            } else if let Some(h) = unknown_unit(w).filter(|_| self.pos >= 2) {
+                d = d.help(h);
             }
             self.diags.push(d);
             self.pos = self.cmd.args.len();
@@ -256,15 +254,10 @@ impl<'a> Args<'a> {
                     TokenKind::Num { unit: None, .. }
                 );
             let help = match &t.kind {
-                TokenKind::Word(w)
-                    if after_number && units::lookup(w).is_none() && looks_like_unit(w) =>
-                {
-                    format!(
-                        "if `{w}` is a unit, it is not one demdeck knows; see `demdeck help units`"
-                    )
-                }
-                _ => format!("see `demdeck help {name}`"),
+                TokenKind::Word(w) if after_number => unknown_unit(w),
+                _ => None,
             };
+            let help = help.unwrap_or_else(|| format!("see `demdeck help {name}`"));
             self.diags.push(
                 Diagnostic::error(format!("{src} is not expected after `{name}`"))
                     .at(t.span, "not expected here")
@@ -283,8 +276,12 @@ impl<'a> Args<'a> {
     }
 }
 
-fn looks_like_unit(w: &str) -> bool {
-    w.len() <= 6 && w.chars().all(|c| c.is_ascii_alphanumeric() || c == '/')
+/// The hint for a word that reads like a unit demdeck does not know, if `w` does.
+fn unknown_unit(w: &str) -> Option<String> {
+    let like_unit = w.len() <= 6 && w.chars().all(|c| c.is_ascii_alphanumeric() || c == '/');
+    (like_unit && units::lookup(w).is_none()).then(|| {
+        format!("if `{w}` is a unit, it is not one demdeck knows; see `demdeck help units`")
+    })
 }
 
 /// Evaluate a numeric token, apply its unit, and check the dimension against `dim`.
